@@ -1,0 +1,36 @@
+"""Robot models (URDF -> Pinocchio), kinematics, mounts and arm drivers."""
+
+from robot.arm import Arm
+from robot.errors import (
+    ConfigurationError,
+    DriverError,
+    FrameNotFoundError,
+    RobotDescriptionError,
+    RobotError,
+    TrajectoryError,
+    UnknownRobotError,
+)
+from robot.loader import load_robot, robot_names
+from robot.model import IKResult, RobotModel
+from robot.mount import Mount, planar_pose
+from robot.sim_arm import SimulatedArm
+from robot.trajectory import JointTrajectory
+
+__all__ = [
+    "Arm",
+    "ConfigurationError",
+    "DriverError",
+    "FrameNotFoundError",
+    "IKResult",
+    "JointTrajectory",
+    "Mount",
+    "RobotDescriptionError",
+    "RobotError",
+    "RobotModel",
+    "SimulatedArm",
+    "TrajectoryError",
+    "UnknownRobotError",
+    "load_robot",
+    "planar_pose",
+    "robot_names",
+]

@@ -1,0 +1,31 @@
+"""Which exceptions are the user's input being wrong (printed plainly) rather than bugs."""
+
+from __future__ import annotations
+
+import importlib
+
+# Root errors of the layers; a layer that does not exist yet is simply skipped.
+_ROOTS = (
+    ("robot.errors", "RobotError"),
+    ("perception.errors", "PerceptionError"),
+    ("estimation.errors", "EstimationError"),
+    ("planning.errors", "PlanningError"),
+    ("tools.errors", "ToolError"),
+)
+
+
+class ToolError(Exception):
+    """A command-line argument or file that the tools cannot use."""
+
+
+def user_facing(e: BaseException) -> bool:
+    if isinstance(e, FileNotFoundError | IsADirectoryError | NotADirectoryError):
+        return True
+    for module, name in _ROOTS:
+        try:
+            root = getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError):
+            continue
+        if isinstance(e, root):
+            return True
+    return False
