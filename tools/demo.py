@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     for k in range(5):
         T = np.eye(4)
         T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # tcp pointing down
-        T[:3, 3] = (0.30 + 0.05 * np.cos(k), 0.10 * np.sin(2 * k), 0.25)
+        T[:3, 3] = (0.22 + 0.04 * np.cos(k), 0.08 * np.sin(2 * k), 0.15)
         res = robot.ik(T, "tcp", seed=args.seed + k)
         if not res.success:
             continue
