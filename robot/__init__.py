@@ -1,6 +1,8 @@
 """Robot models (URDF -> Pinocchio), kinematics, mounts and arm drivers."""
 
 from robot.arm import Arm
+from robot.dynamixel import DynamixelArm, DynamixelConfig
+from robot.dynamixel_emulator import EmulatedBus
 from robot.errors import (
     ConfigurationError,
     DriverError,
@@ -20,6 +22,9 @@ __all__ = [
     "Arm",
     "ConfigurationError",
     "DriverError",
+    "DynamixelArm",
+    "DynamixelConfig",
+    "EmulatedBus",
     "FrameNotFoundError",
     "IKResult",
     "JointTrajectory",
