@@ -18,6 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("tools.demo", "the main job end to end, on built-in defaults"),
     "robot": ("tools.robot_cmd", "summarise a robot model and check its FK/IK"),
     "bench": ("tools.bench", "measure a layer and write the figures as JSON"),
+    "scan": ("tools.scan", "drive the (simulated) arm through views of the box and record depth frames"),
 }
 
 

@@ -1,0 +1,50 @@
+"""The simulated world: pipe models, scenes in a box, a structured-light depth camera, calibration targets."""
+
+from perception.sim.board import Checkerboard, estimate_board_pose, find_corners, render_board_image
+from perception.sim.camera_sim import CaptureTruth, SimulatedCamera
+from perception.sim.noise import NoiseConfig, apply_noise, depth_sigma_m
+from perception.sim.pipes import (
+    PIPE_KINDS,
+    Cylinder,
+    ObjectModel,
+    cross_pipe,
+    elbow_pipe,
+    load_mesh,
+    pipe,
+    straight_pipe,
+    tee_pipe,
+)
+from perception.sim.render import DepthRenderer, Render
+from perception.sim.scene import NamedMesh, PlacedObject, Scene, SceneConfig, generate_scene
+from perception.sim.tracker import SimulatedTracker, TrackerConfig, TrackerSample
+
+__all__ = [
+    "PIPE_KINDS",
+    "CaptureTruth",
+    "Checkerboard",
+    "Cylinder",
+    "DepthRenderer",
+    "NamedMesh",
+    "NoiseConfig",
+    "ObjectModel",
+    "PlacedObject",
+    "Render",
+    "Scene",
+    "SceneConfig",
+    "SimulatedCamera",
+    "SimulatedTracker",
+    "TrackerConfig",
+    "TrackerSample",
+    "apply_noise",
+    "cross_pipe",
+    "depth_sigma_m",
+    "elbow_pipe",
+    "estimate_board_pose",
+    "find_corners",
+    "generate_scene",
+    "load_mesh",
+    "pipe",
+    "render_board_image",
+    "straight_pipe",
+    "tee_pipe",
+]

@@ -1,0 +1,96 @@
+import math
+
+import numpy as np
+
+from perception.recording import read_recording, read_truth, read_truth_image
+from tools.cli import main
+from tools.scan import plan_scan_views
+
+
+def _rotation_axes(Rs):
+    """Unit axes of the relative rotations between all pairs of views (angle > 2 degrees)."""
+    from scipy.spatial.transform import Rotation
+
+    axes = []
+    for i in range(len(Rs)):
+        for j in range(i + 1, len(Rs)):
+            v = Rotation.from_matrix(Rs[i].T @ Rs[j]).as_rotvec()
+            if np.linalg.norm(v) > math.radians(2):
+                axes.append(Rs[i] @ v / np.linalg.norm(v))
+    return np.array(axes)
+
+
+def test_scan_views_are_reachable_and_rotate_about_several_axes(cyton):
+    target = np.array([0.30, 0.0, -0.165])
+    views = plan_scan_views(cyton, target, 10, np.random.default_rng(0))
+    assert len(views) == 10
+    for v in views:
+        assert cyton.within_limits(v.q)
+        T = cyton.fk(v.q, "camera_optical")
+        assert np.linalg.norm(T[:3, 3] - v.T_base_camera[:3, 3]) < 2e-3
+        cos = np.clip((np.trace(T[:3, :3].T @ v.T_base_camera[:3, :3]) - 1) / 2, -1, 1)
+        assert math.acos(cos) < math.radians(1.0)
+        # the optical axis passes near the target
+        d = target - T[:3, 3]
+        assert np.linalg.norm(np.cross(T[:3, 2], d)) < 0.02
+    # hand-eye needs rotations about at least two non-parallel axes: the axes span >= 2 dimensions
+    s = np.linalg.svd(_rotation_axes([v.T_base_camera[:3, :3] for v in views]), compute_uv=False)
+    assert s[1] / s[0] > 0.3
+
+
+def test_scan_cli_writes_a_consistent_recording(tmp_path, cyton):
+    out = tmp_path / "rec"
+    assert main(["scan", "--sim", "--views", "4", "--out", str(out), "--tracker", "--seed", "3", "--objects", "3"]) == 0
+    rec = read_recording(out)
+    truth = read_truth(out)
+    assert len(rec) == 4 and len(truth["frames"]) == 4 and len(truth["scene"]["objects"]) == 3
+    X = np.array(truth["T_flange_camera"])
+    assert not np.allclose(X, rec.meta.T_flange_camera_nominal, atol=1e-3)  # the truth differs from nominal
+    offsets = np.array(truth["joint_offset_rad"])
+    for f, t in zip(rec.frames, truth["frames"], strict=True):
+        q_true = np.array(t["q_true"])
+        # encoders read truth + offset + noise (0.05 deg)
+        assert np.max(np.abs(f.q - q_true - offsets)) < math.radians(0.3)
+        np.testing.assert_allclose(np.array(t["T_base_camera"]), cyton.fk(q_true, "flange") @ X, atol=1e-9)
+        depth = f.load_depth()
+        assert (depth > 0).mean() > 0.5 and f.tracker is not None
+        labels = read_truth_image(out, t["labels"])
+        assert np.all(depth[labels == 0] == 0)  # no return where nothing was hit or the projector is shadowed
+        assert {1, 2} <= set(np.unique(labels)) and set(np.unique(labels)) <= {0, 1, 2, 3, 4, 5}
+    assert main(["scan", "--sim", "--views", "2", "--out", str(out)]) == 1  # exists: refuse to overwrite
+
+
+def test_board_session_matches_the_truth(tmp_path):
+    """End to end: the board's PnP pose in each frame agrees with the simulator's true camera pose."""
+    from perception.sim.board import Checkerboard, estimate_board_pose, find_corners
+
+    out = tmp_path / "cal"
+    assert main(["scan", "--sim", "--board", "--views", "4", "--out", str(out), "--seed", "1"]) == 0
+    rec, truth = read_recording(out), read_truth(out)
+    board = Checkerboard.from_dict(rec.meta.board)
+    T_base_board = np.array(truth["board"]["T_base_board"])
+    found = 0
+    for f, t in zip(rec.frames, truth["frames"], strict=True):
+        corners = find_corners(f.load_board_image(), board)
+        if corners is None:
+            continue
+        found += 1
+        T_est = estimate_board_pose(corners, board, rec.meta.intrinsics)
+        T_true = np.linalg.inv(np.array(t["T_base_camera"])) @ T_base_board
+        assert np.linalg.norm(T_est[:3, 3] - T_true[:3, 3]) < 2e-3
+    assert found >= 3
+
+
+def test_scan_requires_sim(tmp_path):
+    assert main(["scan", "--views", "2", "--out", str(tmp_path / "x")]) == 1
+
+
+def test_same_seed_same_recording(tmp_path):
+    args = ["scan", "--sim", "--views", "2", "--objects", "2", "--seed", "11", "--out"]
+    assert main([*args, str(tmp_path / "a")]) == 0
+    assert main([*args, str(tmp_path / "b")]) == 0
+    a, b = read_recording(tmp_path / "a"), read_recording(tmp_path / "b")
+    assert (tmp_path / "a" / "frames.jsonl").read_text() == (tmp_path / "b" / "frames.jsonl").read_text()
+    for fa, fb in zip(a.frames, b.frames, strict=True):
+        np.testing.assert_array_equal(fa.load_depth(), fb.load_depth())
+    assert read_truth(tmp_path / "a") == read_truth(tmp_path / "b")
