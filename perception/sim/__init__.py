@@ -3,6 +3,16 @@
 from perception.sim.board import Checkerboard, estimate_board_pose, find_corners, render_board_image
 from perception.sim.camera_sim import CaptureTruth, SimulatedCamera
 from perception.sim.noise import NoiseConfig, apply_noise, depth_sigma_m
+from perception.sim.occlusion import (
+    HiddenTargetConfig,
+    HiddenTargetScene,
+    TargetVisibility,
+    VisibilityConfig,
+    default_first_view,
+    first_view_candidates,
+    hidden_target_scene,
+    target_visibility,
+)
 from perception.sim.pipes import (
     PIPE_KINDS,
     Cylinder,
@@ -24,6 +34,8 @@ __all__ = [
     "Checkerboard",
     "Cylinder",
     "DepthRenderer",
+    "HiddenTargetConfig",
+    "HiddenTargetScene",
     "NamedMesh",
     "NoiseConfig",
     "ObjectModel",
@@ -33,18 +45,24 @@ __all__ = [
     "SceneConfig",
     "SimulatedCamera",
     "SimulatedTracker",
+    "TargetVisibility",
     "TrackerConfig",
     "TrackerSample",
+    "VisibilityConfig",
     "apply_noise",
     "cross_pipe",
+    "default_first_view",
     "depth_sigma_m",
     "elbow_pipe",
     "estimate_board_pose",
     "find_corners",
+    "first_view_candidates",
     "generate_scene",
+    "hidden_target_scene",
     "load_mesh",
     "pipe",
     "render_board_image",
     "straight_pipe",
+    "target_visibility",
     "tee_pipe",
 ]
