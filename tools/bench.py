@@ -21,6 +21,7 @@ from tools import __version__
 # target -> module. Add a line here for a new benchmark.
 BENCHES: dict[str, str] = {
     "robot": "tools.bench_robot",
+    "estimation": "tools.bench_estimation",
     "sim": "tools.bench_sim",
 }
 

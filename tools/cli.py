@@ -19,6 +19,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "robot": ("tools.robot_cmd", "summarise a robot model and check its FK/IK"),
     "bench": ("tools.bench", "measure a layer and write the figures as JSON"),
     "scan": ("tools.scan", "drive the (simulated) arm through views of the box and record depth frames"),
+    "calibrate": ("tools.calibrate", "hand-eye calibration from a recording (board, tracker or scans)"),
+    "align": ("tools.align", "align a recording's views in one graph and fuse their clouds"),
 }
 
 

@@ -1,0 +1,249 @@
+"""Multi-view alignment: every view's camera pose in the base frame, and the fused cloud.
+
+Seeded by forward kinematics through the hand-eye, refined by scan-to-scan edges (KISS-ICP then
+Open3D) in the one graph of :mod:`estimation.graph`, where the hand-eye stays an unknown: the
+scans calibrate it as they are aligned. The edges are re-run from the graph's estimate and the
+graph solved again (``config.relinearize_edges`` times).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimation.config import AlignmentConfig, CalibrationConfig
+from estimation.errors import InputError, NotEnoughViewsError
+from estimation.graph import Problem, View, solve
+from estimation.icp import ScanSet, scan_edges
+from estimation.observability import Observability, check_hand_eye
+from estimation.poses import check_pose
+
+
+@dataclass(frozen=True)
+class AlignmentResult:
+    """Aligned views.
+
+    Attributes:
+        T_base_camera: per view (4, 4) camera pose in the base frame.
+        cov_camera: per view (6, 6) marginal covariance (GTSAM tangent order).
+        T_flange_camera: the hand-eye after alignment; ``cov_hand_eye`` its marginal.
+        observability: whether the scans determined the hand-eye (targetless calibration).
+        edges: (i, j) of the scan edges used; ``edge_residual`` (m, rad) and ``edge_weight`` per edge.
+        dropped_pairs: pairs whose registration failed the overlap check.
+        fk_residual: per view how far the flange moved from its FK prior (m, rad).
+        fused: (N, 3) all views' points in the base frame (voxel-downsampled).
+        icp_s, solve_s, total_s: times.
+    """
+
+    T_base_camera: tuple[np.ndarray, ...]
+    cov_camera: tuple[np.ndarray, ...]
+    T_flange_camera: np.ndarray
+    cov_hand_eye: np.ndarray
+    observability: Observability
+    edges: tuple[tuple[int, int], ...]
+    edge_residual: tuple[tuple[float, float], ...]
+    edge_weight: tuple[float, ...]
+    dropped_pairs: tuple[tuple[int, int], ...]
+    fk_residual: tuple[tuple[float, float], ...]
+    fused: np.ndarray
+    icp_s: float
+    solve_s: float
+    total_s: float
+
+    def to_dict(self) -> dict:
+        """A JSON-ready summary (without the cloud)."""
+        return {
+            "T_base_camera": [T.tolist() for T in self.T_base_camera],
+            "std_camera_mm_deg": [
+                (1e3 * np.sqrt(np.diag(c)[3:]).max(), float(np.degrees(np.sqrt(np.diag(c)[:3]).max())))
+                for c in self.cov_camera
+            ],
+            "T_flange_camera": self.T_flange_camera.tolist(),
+            "std_hand_eye_rot_deg": np.degrees(np.sqrt(np.diag(self.cov_hand_eye)[:3])).tolist(),
+            "std_hand_eye_trans_mm": (1e3 * np.sqrt(np.diag(self.cov_hand_eye)[3:])).tolist(),
+            "hand_eye_observable": self.observability.observable,
+            "observability": self.observability.message,
+            "edges": [list(e) for e in self.edges],
+            "edge_residual_mm_deg": [(1e3 * t, float(np.degrees(r))) for t, r in self.edge_residual],
+            "edge_weight": list(self.edge_weight),
+            "dropped_pairs": [list(p) for p in self.dropped_pairs],
+            "fk_residual_mm_deg": [(1e3 * t, float(np.degrees(r))) for t, r in self.fk_residual],
+            "fused_points": len(self.fused),
+            "icp_s": self.icp_s,
+            "solve_s": self.solve_s,
+            "total_s": self.total_s,
+        }
+
+
+def fuse(clouds_camera: Sequence[np.ndarray], T_base_camera: Sequence[np.ndarray], voxel_m: float) -> np.ndarray:
+    """All views' points in the base frame, voxel-downsampled (``voxel_m`` = 0: kept as they are)."""
+    # einsum, not matmul: a (N, 3) @ (3, 3) product gains nothing from BLAS threads on a busy machine
+    pts = np.concatenate(
+        [
+            np.einsum("ij,nj->ni", T[:3, :3], np.asarray(c, dtype=np.float64)) + T[:3, 3]
+            for c, T in zip(clouds_camera, T_base_camera, strict=True)
+        ]
+    )
+    if voxel_m <= 0:
+        return pts
+    from kiss_icp.voxelization import voxel_down_sample
+
+    return np.asarray(voxel_down_sample(pts, voxel_m))
+
+
+def align_scans(
+    clouds_camera: Sequence[np.ndarray],
+    T_base_flange: Sequence[np.ndarray],
+    cov_flange: Sequence[np.ndarray],
+    T_flange_camera: np.ndarray,
+    config: AlignmentConfig | None = None,
+    corrupt_edge: tuple[int, int, np.ndarray] | None = None,
+    scans: ScanSet | None = None,
+    hand_eye_cov: np.ndarray | None = None,
+    placement: Sequence[int] | None = None,
+    T_base_placement: Sequence[np.ndarray] = (),
+    intrinsics: Sequence[float] | None = None,
+) -> AlignmentResult:
+    """Align depth views from their FK flange poses, a hand-eye guess and scan-to-scan edges.
+
+    Args:
+        clouds_camera: per view (N_i, 3) points in the camera frame, metres.
+        T_base_flange: (K, 4, 4) FK flange poses of the measured joints.
+        cov_flange: (K, 6, 6) their covariances (GTSAM tangent order).
+        T_flange_camera: the hand-eye: the prior's centre and the seed.
+        config: graph, ICP, fused-cloud settings.
+        corrupt_edge: (i, j, T_err) multiplies the measured edge (i, j) by ``T_err`` -- a fault
+            injection for the robustness benchmark, never for real use.
+        scans: preprocessed scans to reuse (built from ``clouds_camera`` when None).
+        hand_eye_cov: (6, 6) covariance of ``T_flange_camera`` (e.g. from a calibration); default
+            the config's wide prior.
+        placement, T_base_placement: base placement of each view and the placements' first guesses
+            (``T_base0_basek``, k >= 1, e.g. from odometry) when the mobile base moved.
+        intrinsics: (fx, fy, cx, cy, width, height): lets each scan pair use only what both
+            cameras could see (recommended; see :class:`estimation.icp.ScanSet`).
+
+    Raises:
+        NotEnoughViewsError: fewer than 2 views.
+    """
+    config = config or AlignmentConfig()
+    t_start = time.perf_counter()
+    n = len(clouds_camera)
+    if n < 2:
+        raise NotEnoughViewsError("alignment", n, 2)
+    if len(T_base_flange) != n or len(cov_flange) != n:
+        raise InputError(f"{n} clouds but {len(T_base_flange)} flange poses and {len(cov_flange)} covariances")
+    X0 = check_pose(T_flange_camera, "T_flange_camera")
+    placement = np.zeros(n, dtype=int) if placement is None else np.asarray(placement, dtype=int)
+    places = [np.eye(4), *(check_pose(T, "T_base_placement") for T in T_base_placement)]
+    views = tuple(
+        View(
+            T_base_flange=check_pose(T, f"T_base_flange[{i}]"),
+            cov_flange=np.asarray(c, dtype=np.float64),
+            placement=int(placement[i]),
+        )
+        for i, (T, c) in enumerate(zip(T_base_flange, cov_flange, strict=True))
+    )
+    t0 = time.perf_counter()
+    scans = scans or ScanSet(clouds_camera, config.icp, intrinsics)
+    icp_s = time.perf_counter() - t0
+    solve_s = 0.0
+    T_cam = [places[v.placement] @ v.T_base_flange @ X0 for v in views]
+    X_init = X0
+    edges: tuple = ()
+    dropped: tuple = ()
+    sol = None
+    for _ in range(config.relinearize_edges + 1):
+        t0 = time.perf_counter()
+        if sol is None:
+            edges, _, dropped = scan_edges(scans, T_cam, config.graph.noise.edge_information_scale)
+        else:
+            # re-register, from the graph's estimate, only the pairs the first pass got wrong (robust
+            # weight below one half) or could not register: a seed a centimetre off can fall into
+            # another basin; the estimate is a millimetre off. Good edges are kept as they are.
+            redo = [(e.i, e.j) for e, w in zip(edges, sol.edge_weight, strict=True) if w < 0.5]
+            redo += list(dropped)
+            if not redo:
+                break
+            keep = tuple(e for e, w in zip(edges, sol.edge_weight, strict=True) if w >= 0.5)
+            new, _, dropped = scan_edges(scans, T_cam, config.graph.noise.edge_information_scale, pairs=redo)
+            edges = keep + new
+        if corrupt_edge is not None:
+            edges = tuple(
+                type(e)(e.i, e.j, e.T_ci_cj @ corrupt_edge[2], e.information)
+                if (e.i, e.j) == tuple(corrupt_edge[:2])
+                else e
+                for e in edges
+            )
+        icp_s += time.perf_counter() - t0
+        problem = Problem(
+            views=views,
+            T_flange_camera_nominal=X0,
+            edges=edges,
+            T_flange_camera_init=X_init,
+            estimate_hand_eye=config.estimate_hand_eye,
+            hand_eye_prior_cov=hand_eye_cov,
+            T_base_placement_init=tuple(places[1:]),
+        )
+        sol = solve(problem, config.graph)
+        solve_s += sol.solve_s
+        T_cam = list(sol.T_base_camera)
+        X_init = sol.T_flange_camera
+    obs = check_hand_eye(
+        sol.cov_hand_eye, sol.hand_eye_prior_cov, [v.T_base_flange for v in views], config.graph.observability
+    )
+    fused = fuse(clouds_camera, T_cam, config.fused_voxel_m)
+    return AlignmentResult(
+        T_base_camera=tuple(T_cam),
+        cov_camera=sol.cov_camera,
+        T_flange_camera=sol.T_flange_camera,
+        cov_hand_eye=sol.cov_hand_eye,
+        observability=obs,
+        edges=tuple((e.i, e.j) for e in edges),
+        edge_residual=sol.edge_residual,
+        edge_weight=sol.edge_weight,
+        dropped_pairs=dropped,
+        fk_residual=sol.fk_residual,
+        fused=fused,
+        icp_s=icp_s,
+        solve_s=solve_s,
+        total_s=time.perf_counter() - t_start,
+    )
+
+
+def align_views(recording, robot, hand_eye=None, config: AlignmentConfig | None = None) -> AlignmentResult:
+    """Align the depth views of a recording.
+
+    Args:
+        recording: a ``perception.recording.Recording``.
+        robot: the ``robot.load_robot`` model the recording was made with.
+        hand_eye: a :class:`estimation.handeye.HandEyeResult` (its estimate and covariance become the
+            prior), a (4, 4) ``T_flange_camera``, or None for the recording's nominal hand-eye.
+        config: graph, ICP and fused-cloud settings.
+    """
+    from estimation.session import load_session
+
+    config = config or AlignmentConfig()
+    s = load_session(recording, robot, config.graph.noise.encoder_sigma_rad, board=False, clouds=True)
+    X, cov = s.T_flange_camera_nominal, None
+    if hand_eye is not None:
+        X = getattr(hand_eye, "T_flange_camera", hand_eye)
+        cov = getattr(hand_eye, "cov", None)
+    return align_scans(
+        s.clouds_camera,
+        s.T_base_flange,
+        s.cov_flange,
+        np.asarray(X, dtype=np.float64),
+        config,
+        hand_eye_cov=cov,
+        placement=s.placement,
+        T_base_placement=s.T_base_placement,
+        intrinsics=s.intrinsics + s.image_size,
+    )
+
+
+def targetless_config(config: CalibrationConfig) -> AlignmentConfig:
+    """The alignment settings a targetless calibration runs with."""
+    return AlignmentConfig(graph=config.graph, icp=config.icp, estimate_hand_eye=True)
