@@ -23,6 +23,7 @@ BENCHES: dict[str, str] = {
     "robot": "tools.bench_robot",
     "estimation": "tools.bench_estimation",
     "sim": "tools.bench_sim",
+    "perception": "tools.bench_perception",
 }
 
 

@@ -18,6 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("tools.demo", "the main job end to end, on built-in defaults"),
     "robot": ("tools.robot_cmd", "summarise a robot model and check its FK/IK"),
     "bench": ("tools.bench", "measure a layer and write the figures as JSON"),
+    "parse": ("tools.parse", "parse a cloud or recording into planes, cylinders, graphs and detections"),
     "scan": ("tools.scan", "drive the (simulated) arm through views of the box and record depth frames"),
     "calibrate": ("tools.calibrate", "hand-eye calibration from a recording (board, tracker or scans)"),
     "align": ("tools.align", "align a recording's views in one graph and fuse their clouds"),

@@ -1,0 +1,579 @@
+"""Cylinders by sample consensus, the way PCL's SACMODEL_CYLINDER hypothesises them, done in batches.
+
+A hypothesis comes from two points with normals: the axis is ``n1 x n2``, the axis line passes
+through the closest points of the two normal lines, the radius is the distance of ``p1`` to that
+line. Hundreds of hypotheses are scored at once against a subsample (distance to the surface and
+agreement of the point normal with the radial direction) with a few matrix products; the winner
+is refined by robust least squares on every candidate point, its radius corrected for the outward
+bias that noise gives a geometric fit, and accepted only if its inliers cover enough arc of the
+circle. Several cylinders are taken out of one cluster in turn.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from perception._kernels import dot3, gram
+
+__all__ = [
+    "CylinderFit",
+    "arc_coverage_deg",
+    "cylinder_hypotheses",
+    "extract_cylinders",
+    "merge_collinear",
+    "perpendicular_basis",
+    "point_line_distance",
+    "refine_cylinder",
+]
+
+
+@dataclass(frozen=True)
+class CylinderFit:
+    """A cylinder fitted to points.
+
+    Attributes:
+        center: (3,) point on the axis, middle of the inliers' extent along it, metres.
+        axis: (3,) unit direction (sign arbitrary).
+        radius_m: radius, bias-corrected.
+        length_m: extent of the inliers along the axis.
+        inliers: indices of the inlier points in the cloud the fit was made on.
+        arc_deg: how much of the circle the inliers cover, degrees.
+        rms_m: RMS of the inliers' radial residuals.
+    """
+
+    center: np.ndarray
+    axis: np.ndarray
+    radius_m: float
+    length_m: float
+    inliers: np.ndarray
+    arc_deg: float
+    rms_m: float
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of 3-vectors (rows broadcast), without np.cross's per-call overhead."""
+    return np.stack(
+        [
+            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+        ],
+        axis=-1,
+    )
+
+
+def perpendicular_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors completing ``axis`` to a right-handed orthonormal frame."""
+    a = axis / np.linalg.norm(axis)
+    helper = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = _cross(a, helper)
+    e1 /= np.linalg.norm(e1)
+    return e1, _cross(a, e1)
+
+
+def point_line_distance(points: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Distances of (N, 3) points to the line through ``point`` along unit ``axis``."""
+    v = points - point
+    t = v @ axis
+    return np.sqrt(np.maximum(np.einsum("ij,ij->i", v, v) - t * t, 0.0))
+
+
+def cylinder_hypotheses(p1, n1, p2, n2):
+    """Cylinders through two oriented points (PCL's SampleConsensusModelCylinder::computeModelCoefficients).
+
+    Args:
+        p1, n1, p2, n2: (H, 3) points and unit normals.
+
+    Returns:
+        (point on axis (H, 3), unit axis (H, 3), radius (H,), valid (H,) bool).
+    """
+    axis = np.cross(n1, n2)
+    an = np.linalg.norm(axis, axis=1)
+    valid = an > 1e-6
+    axis = axis / np.where(valid, an, 1.0)[:, None]
+    # closest points of the lines p1 + s n1 and p2 + t n2
+    w = p1 - p2
+    b = np.einsum("ij,ij->i", n1, n2)
+    d = np.einsum("ij,ij->i", n1, w)
+    e = np.einsum("ij,ij->i", n2, w)
+    den = 1.0 - b * b
+    valid &= den > 1e-9
+    den = np.where(valid, den, 1.0)
+    s = (b * e - d) / den
+    c = p1 + s[:, None] * n1
+    r = np.linalg.norm(np.cross(p1 - c, axis), axis=1)
+    return c, axis, r, valid
+
+
+def _score(ps, ns, c, a, r, distance_m, cos_min):
+    """(H,) scores of H hypotheses on S points: a few (S, H) float32 products.
+
+    The score is MSAC's truncated quadratic, sum of 1 - (residual / distance)^2 over inliers, so
+    that of two hypotheses with as many inliers the tighter one wins (a wide inlier band on a
+    noisy cloud otherwise lets a too-large cylinder lie across a fat pipe's flank).
+    """
+    ps, ns = ps.astype(np.float32), ns.astype(np.float32)
+    c, a, r = c.astype(np.float32), a.astype(np.float32), r.astype(np.float32)
+    pa = dot3(ps, a)
+    pa -= np.einsum("ij,ij->i", c, a)  # axial coordinate
+    d2 = dot3(ps, -2.0 * c)
+    d2 += np.einsum("ij,ij->i", ps, ps)[:, None]
+    d2 += np.einsum("ij,ij->i", c, c)
+    d2 -= pa * pa  # squared distance to the axis
+    np.maximum(d2, 1e-12, out=d2)
+    nv = dot3(ns, -c)
+    nv += np.einsum("ij,ij->i", ns, ps)[:, None]
+    na = dot3(ns, a)
+    na *= pa
+    nv -= na  # normal . radial vector
+    nv *= nv
+    ok = nv > np.float32(cos_min**2) * d2
+    d = np.sqrt(d2, out=d2)
+    d -= r
+    d *= np.float32(1.0 / distance_m)
+    d *= d
+    ok &= d < 1.0
+    return np.where(ok, 1.0 - d, 0.0).sum(axis=0)
+
+
+def _inliers(points, normals, c, a, r, distance_m, cos_min):
+    v = points - c
+    t = v @ a
+    radial = v - t[:, None] * a
+    d = np.linalg.norm(radial, axis=1)
+    cos_radial = np.abs(np.einsum("ij,ij->i", normals, radial)) / np.maximum(d, 1e-12)
+    return (np.abs(d - r) < distance_m) & (cos_radial > cos_min), t, radial, d
+
+
+def arc_coverage_deg(
+    points: np.ndarray, center: np.ndarray, axis: np.ndarray, bin_deg: float = 10.0, min_per_bin: int = 2
+) -> float:
+    """Degrees of the longest unbroken arc around the axis covered by points.
+
+    The circle is cut in bins of ``bin_deg``; a bin is covered with ``min_per_bin`` points. Only
+    the longest circular run of covered bins counts: a big cylinder laid over the tops of two
+    pipes side by side covers two narrow strips, a pipe one wide arc.
+    """
+    e1, e2 = perpendicular_basis(axis)
+    v = points - center
+    ang = np.degrees(np.arctan2(v @ e2, v @ e1)) % 360.0
+    nbins = round(360.0 / bin_deg)
+    covered = np.bincount(np.minimum((ang / bin_deg).astype(np.int64), nbins - 1), minlength=nbins) >= min_per_bin
+    if covered.all():
+        return 360.0
+    if not covered.any():
+        return 0.0
+    # unroll the circle at an empty bin so that the longest run does not wrap around
+    start = int(np.argmin(covered))
+    c = np.roll(covered, -start).astype(np.int8)
+    edges = np.diff(np.r_[0, c, 0])
+    runs = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+    return float(runs.max() * bin_deg)
+
+
+def _radial_residuals(points, c, a, r):
+    v = points - c
+    t = v @ a
+    return np.sqrt(np.maximum(np.einsum("ij,ij->i", v, v) - t * t, 0.0)) - r
+
+
+def _ray_residuals(points, rays, c, a, r):
+    """Signed distance along each viewing ray from the cylinder's near surface to the point."""
+    w = points - c
+    wp = w - (w @ a)[:, None] * a
+    vp = rays - (rays @ a)[:, None] * a
+    A = np.maximum(np.einsum("ij,ij->i", vp, vp), 1e-12)
+    B = np.einsum("ij,ij->i", wp, vp)
+    C = np.einsum("ij,ij->i", wp, wp) - r * r
+    disc = np.maximum(B * B - A * C, 0.0)  # rays that miss are measured to their closest approach
+    s = (-B - np.sqrt(disc)) / A
+    return -s
+
+
+def refine_cylinder(
+    points: np.ndarray,
+    center: np.ndarray,
+    axis: np.ndarray,
+    radius: float,
+    loss_scale_m: float,
+    rays: np.ndarray | None = None,
+    iterations: int = 8,
+    max_lateral: float = 0.9,
+    weights: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Robust Gauss-Newton fit of a cylinder (5 parameters: two axis tilts, two axis offsets, r).
+
+    Depth noise displaces a point along its viewing ray, not toward the axis. Fitting radial
+    distances then shrinks the radius: measured here, about -1.3 mm for r = 3 cm at 4.2 mm depth
+    noise, -2.9 mm at 6.6 mm. With ``rays`` (unit viewing directions, sensor to point) the
+    residual is the distance along the ray from the surface to the point, the model that matches
+    the noise; its fit is unbiased to within ~0.1 mm at those levels. Without rays the residual
+    is radial (exact for noise-free data, biased under noise). Cauchy weights, scale
+    ``loss_scale_m``.
+
+    Returns:
+        (point on axis, unit axis, radius_m, rms of the residuals, m).
+    """
+    c = np.asarray(center, float).copy()
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    r = float(radius)
+    h = 1e-6
+    r0 = max(r, 1e-3)
+    pu, ru = points, rays
+    wu = np.ones(len(points)) if weights is None else np.asarray(weights, float)
+    for _ in range(iterations):
+        if rays is not None:
+            # near the silhouette a ray grazes the surface: its residual is ill-conditioned and
+            # would dominate the fit, so those points are left out. They are chosen by their
+            # offset across the ray (|(p - c) . (a x v)| / r), which depth noise does not change:
+            # choosing by the noisy incidence angle would bias the fit again.
+            side = _cross(a, rays)
+            lateral = np.abs(np.einsum("ij,ij->i", points - c, side)) / np.maximum(np.linalg.norm(side, axis=1), 1e-12)
+            use = lateral < max_lateral * r
+            if use.sum() < 10:
+                use[:] = True
+            pu, ru = points[use], rays[use]
+            wu = np.ones(len(pu)) if weights is None else np.asarray(weights, float)[use]
+        e1, e2 = perpendicular_basis(a)
+        # residuals at the estimate and at the five forward-difference steps, in one batch:
+        # (offset e1, offset e2, tilt e1, tilt e2, radius)
+        C = np.array([c, c + h * e1, c + h * e2, c, c, c])
+        A = np.array([a, a, a, a + h * e1, a + h * e2, a])
+        A /= np.linalg.norm(A, axis=1)[:, None]
+        Rr = np.array([r, r, r, r, r, r + h])
+        allres = _residuals_batch(pu, ru, C, A, Rr)
+        res = allres[0]
+        J = ((allres[1:] - res) / h).T
+        absr = np.abs(res)
+        # Cauchy weights: redescending, so points of a neighbouring surface inside the band stop
+        # pulling once they are clearly off (Huber's would keep pulling)
+        w = wu / (1.0 + (absr / loss_scale_m) ** 2)
+        Jw = J * w[:, None]
+        H = gram(J, w)
+        try:  # Levenberg-Marquardt damping keeps a badly conditioned fit from running off
+            step = -np.linalg.solve(H + 1e-3 * np.diag(np.diag(H)) + 1e-12 * np.eye(5), np.einsum("ni,n->i", Jw, res))
+        except np.linalg.LinAlgError:
+            break
+        # at most a fifth of the radius per iteration for offsets and radius, ~6 deg of tilt
+        scale = max(np.abs(step[[0, 1, 4]]).max() / (0.2 * r0), np.abs(step[2:4]).max() / 0.1, 1.0)
+        step = step / scale
+        c = c + step[0] * e1 + step[1] * e2
+        a = a + step[2] * e1 + step[3] * e2
+        a /= np.linalg.norm(a)
+        r += step[4]
+        if np.abs(step).max() < 1e-6:
+            break
+    res = _residuals(pu, ru, c, a, r)
+    core = np.abs(res) < 3.0 * loss_scale_m
+    rms = float(np.sqrt(np.mean(res[core] ** 2))) if core.any() else 0.0
+    return c, a, r, rms
+
+
+def _residuals_batch(points, rays, C, A, R):
+    """(K, N) residuals of N points for K cylinders (rows of C, A and R)."""
+    w = points[None, :, :] - C[:, None, :]  # (K, N, 3)
+    wa = np.einsum("knj,kj->kn", w, A)
+    wp = w - wa[..., None] * A[:, None, :]
+    if rays is None:
+        return np.sqrt(np.maximum(np.einsum("knj,knj->kn", wp, wp), 0.0)) - R[:, None]
+    va = dot3(rays, A)  # (N, K)
+    vp = rays[None, :, :] - va.T[..., None] * A[:, None, :]
+    Aq = np.maximum(np.einsum("knj,knj->kn", vp, vp), 1e-12)
+    B = np.einsum("knj,knj->kn", wp, vp)
+    Cq = np.einsum("knj,knj->kn", wp, wp) - (R * R)[:, None]
+    disc = np.maximum(B * B - Aq * Cq, 0.0)
+    return (B + np.sqrt(disc)) / Aq
+
+
+def _residuals(points, rays, c, a, r):
+    return _radial_residuals(points, c, a, r) if rays is None else _ray_residuals(points, rays, c, a, r)
+
+
+def _largest_run(t: np.ndarray, max_gap_m: float) -> np.ndarray:
+    """Mask of the largest group of axial coordinates with no gap wider than ``max_gap_m``."""
+    order = np.argsort(t)
+    ts = t[order]
+    breaks = np.flatnonzero(np.diff(ts) > max_gap_m)
+    starts = np.r_[0, breaks + 1]
+    ends = np.r_[breaks + 1, len(ts)]
+    k = int(np.argmax(ends - starts))
+    mask = np.zeros(len(t), bool)
+    mask[order[starts[k] : ends[k]]] = True
+    return mask
+
+
+def _finish(points, normals, idx, c, a, r, distance_m, cos_min, max_gap_m):
+    """Inliers of a refined model among ``idx``, kept to one contiguous run along the axis."""
+    mask, t, _, _ = _inliers(points[idx], normals[idx], c, a, r, distance_m, cos_min)
+    sel = np.flatnonzero(mask)
+    if len(sel) == 0:
+        return None
+    sel = sel[_largest_run(t[sel], max_gap_m)]
+    ts = t[sel]
+    lo, hi = float(ts.min()), float(ts.max())
+    return idx[sel], c + a * 0.5 * (lo + hi), hi - lo, lo, hi
+
+
+def _make_fit(points, rays, weights, idx, c, a, r, loss_scale_m):
+    """Refine on ``idx`` and describe the result (extent, arc, rms)."""
+    c, a, r, rms = refine_cylinder(
+        points[idx],
+        c,
+        a,
+        r,
+        loss_scale_m,
+        None if rays is None else rays[idx],
+        weights=None if weights is None else weights[idx],
+    )
+    t = (points[idx] - c) @ a
+    lo, hi = float(t.min()), float(t.max())
+    center = c + a * 0.5 * (lo + hi)
+    return CylinderFit(
+        center=center,
+        axis=a,
+        radius_m=r,
+        length_m=hi - lo,
+        inliers=idx,
+        arc_deg=arc_coverage_deg(points[idx], center, a),
+        rms_m=rms,
+    )
+
+
+def _best_hypothesis(
+    points,
+    normals,
+    sub,
+    rng,
+    *,
+    batches,
+    batch_size,
+    radius_min_m,
+    radius_max_m,
+    pair_max_distance_m,
+    distance_m,
+    cos_min,
+):
+    cos_pair = np.cos(np.radians(8.0))  # nearly parallel normals give an ill-defined axis
+    ps, ns = points[sub], normals[sub]
+    best, best_score = None, 0
+    for _ in range(batches):
+        m = 4 * batch_size
+        i = rng.integers(0, len(sub), m)
+        j = rng.integers(0, len(sub), m)
+        dij = np.linalg.norm(ps[i] - ps[j], axis=1)
+        ok = (dij < pair_max_distance_m) & (dij > 1e-4)
+        ok &= np.abs(np.einsum("ij,ij->i", ns[i], ns[j])) < cos_pair
+        i, j = i[ok][:batch_size], j[ok][:batch_size]
+        if len(i) == 0:
+            continue
+        c, a, r, valid = cylinder_hypotheses(ps[i], ns[i], ps[j], ns[j])
+        valid &= (r >= radius_min_m) & (r <= radius_max_m)
+        if not valid.any():
+            continue
+        c, a, r = c[valid], a[valid], r[valid]
+        score = _score(ps, ns, c, a, r, distance_m, cos_min)
+        k = int(np.argmax(score))
+        if score[k] > best_score:
+            best_score, best = float(score[k]), (c[k], a[k], float(r[k]))
+        if best_score > 0.6 * len(sub):  # a clear winner: more draws would not change it
+            break
+    return best, best_score
+
+
+def extract_cylinders(
+    points: np.ndarray,
+    normals: np.ndarray,
+    *,
+    radius_min_m: float,
+    radius_max_m: float,
+    distance_m: float,
+    normal_angle_deg: float,
+    min_inliers: int,
+    min_arc_deg: float,
+    max_cylinders: int,
+    batches: int,
+    batch_size: int,
+    sample_size: int,
+    pair_max_distance_m: float,
+    max_gap_m: float,
+    rng: np.random.Generator,
+    rays: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
+    refine_points: int = 3000,
+    min_length_m: float = 0.0,
+) -> list[CylinderFit]:
+    """Take cylinders out of one cluster, best first, until none is good enough.
+
+    Args:
+        points, normals: (N, 3) the cluster's points and unit normals.
+        radius_min_m, radius_max_m: accepted radii.
+        distance_m: inlier distance to the surface.
+        normal_angle_deg: inlier normals within this angle of the radial direction.
+        min_inliers: a cylinder needs at least this many points.
+        min_arc_deg: ... and must cover at least this much of its circle.
+        max_cylinders: at most this many per cluster.
+        batches, batch_size: RANSAC draws ``batches`` x ``batch_size`` hypotheses per cylinder.
+        sample_size: hypotheses are scored on at most this many points.
+        pair_max_distance_m: the two points of a hypothesis are at most this far apart.
+        max_gap_m: inliers separated by a wider gap along the axis are not one cylinder.
+        rng: randomness of the draws.
+        rays: (N, 3) unit viewing directions (sensor to point), for the noise-aware refinement.
+        weights: (N,) weight of each point in the refinement (the number of raw points a voxel
+            centroid stands for, so that noise spread over several voxels is not over-counted).
+        refine_points: the refinement uses at most this many points (a random subset).
+        min_length_m: shorter pieces are not cylinders (their axis is ill-defined).
+    """
+    cos_min = np.cos(np.radians(normal_angle_deg))
+    free = np.arange(len(points))
+    fits: list[CylinderFit] = []
+    failures = 0
+    # a cluster that yields nothing at the first try is given up (clutter); one with cylinders
+    # gets a few more tries for the rest
+    while len(fits) < max_cylinders and len(free) >= min_inliers and failures < (3 if fits else 2):
+        sub = free if len(free) <= sample_size else rng.choice(free, sample_size, replace=False)
+        best, score = _best_hypothesis(
+            points,
+            normals,
+            sub,
+            rng,
+            batches=batches,
+            batch_size=batch_size,
+            radius_min_m=radius_min_m,
+            radius_max_m=radius_max_m,
+            pair_max_distance_m=pair_max_distance_m,
+            distance_m=distance_m,
+            cos_min=cos_min,
+        )
+        # an MSAC score is about half the inlier count for noise filling the band
+        if best is None or 2.0 * score * len(free) / len(sub) < min_inliers:
+            break
+        c, a, r = best
+        # refine on a band wider than the inlier band (robust loss), then select the inliers
+        for band, cap in ((2.0, refine_points // 2), (1.5, refine_points)):
+            mask, _, _, _ = _inliers(points[free], normals[free], c, a, r, band * distance_m, cos_min)
+            cand = free[mask]
+            if len(cand) < 6:
+                break
+            if len(cand) > cap:
+                cand = np.sort(rng.choice(cand, cap, replace=False))
+            c, a, r, _ = refine_cylinder(
+                points[cand],
+                c,
+                a,
+                r,
+                distance_m,
+                None if rays is None else rays[cand],
+                weights=None if weights is None else weights[cand],
+            )
+        fin = _finish(points, normals, free, c, a, r, distance_m, cos_min, max_gap_m)
+        if fin is None:
+            failures += 1
+            continue
+        idx, center, length, lo, hi = fin
+        arc = arc_coverage_deg(points[idx], center, a)
+        ok = (
+            len(idx) >= min_inliers
+            and arc >= min_arc_deg
+            and radius_min_m <= r <= radius_max_m
+            and length >= min_length_m
+        )
+        # points this surface explains (a wider band, any normal, within its extent) leave the pool
+        # with it, so that its noisy fringe does not come back as a spurious cylinder
+        v = points[free] - c
+        t = v @ a
+        d = np.linalg.norm(v - t[:, None] * a, axis=1)
+        explained = (np.abs(d - r) < 1.5 * distance_m) & (t >= lo - distance_m) & (t <= hi + distance_m)
+        explained[np.searchsorted(free, idx)] = True
+        if not ok:
+            failures += 1
+            free = np.setdiff1d(free, idx, assume_unique=True)  # never draw from the same points again
+            continue
+        res = (
+            _ray_residuals(points[idx], rays[idx], c, a, r)
+            if rays is not None
+            else _radial_residuals(points[idx], c, a, r)
+        )
+        fits.append(
+            CylinderFit(
+                center=center,
+                axis=a,
+                radius_m=r,
+                length_m=length,
+                inliers=idx,
+                arc_deg=arc,
+                rms_m=float(np.sqrt(np.mean(res**2))),
+            )
+        )
+        free = free[~explained]
+    return fits
+
+
+def merge_collinear(
+    fits: list[CylinderFit],
+    points: np.ndarray,
+    *,
+    angle_deg: float,
+    radius_tol_m: float,
+    offset_m: float,
+    max_gap_m: float,
+    loss_scale_m: float,
+    rays: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
+) -> tuple[list[CylinderFit], list[list[int]]]:
+    """Merge cylinders that are pieces of one (same radius, parallel, collinear, small gap between them).
+
+    Occlusion splits a pipe into pieces (in one cluster or in several); this joins them back and
+    refits the union of their inliers.
+
+    Returns:
+        The merged cylinders and, for each, the indices of the input fits it was made of.
+    """
+    groups = [[k] for k in range(len(fits))]
+    current = list(fits)
+    merged_any = True
+    while merged_any:
+        merged_any = False
+        for i in range(len(current)):
+            for j in range(i + 1, len(current)):
+                if _collinear(current[i], current[j], angle_deg, radius_tol_m, offset_m, max_gap_m):
+                    current[i] = _refit(current[i], current[j], points, loss_scale_m, rays, weights)
+                    groups[i] = groups[i] + groups[j]
+                    del current[j], groups[j]
+                    merged_any = True
+                    break
+            if merged_any:
+                break
+    return current, groups
+
+
+def _collinear(f, g, angle_deg, radius_tol_m, offset_m, max_gap_m) -> bool:
+    if abs(f.radius_m - g.radius_m) > radius_tol_m:
+        return False
+    if abs(f.axis @ g.axis) < np.cos(np.radians(angle_deg)):
+        return False
+    if point_line_distance(g.center[None], f.center, f.axis)[0] > offset_m:
+        return False
+    if point_line_distance(f.center[None], g.center, g.axis)[0] > offset_m:
+        return False
+    gap = abs((g.center - f.center) @ f.axis) - 0.5 * (f.length_m + g.length_m)
+    return gap <= max_gap_m
+
+
+def _refit(f, g, points, loss_scale_m, rays, weights) -> CylinderFit:
+    idx = np.union1d(f.inliers, g.inliers)
+    w = len(f.inliers) / (len(f.inliers) + len(g.inliers))
+    ga = g.axis if g.axis @ f.axis > 0 else -g.axis
+    a = w * f.axis + (1 - w) * ga
+    a /= np.linalg.norm(a)
+    return _make_fit(
+        points,
+        rays,
+        weights,
+        idx,
+        w * f.center + (1 - w) * g.center,
+        a,
+        w * f.radius_m + (1 - w) * g.radius_m,
+        loss_scale_m,
+    )

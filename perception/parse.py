@@ -1,0 +1,415 @@
+"""Scene parsing: cloud -> voxels -> normals -> planes -> clusters -> cylinders -> cylinder graphs.
+
+The pipeline of section II-C as one function, :func:`parse_scene`, every stage timed. The
+result is a frozen :class:`SceneModel` whose :meth:`SceneModel.to_json` is the format the
+``activepick parse`` command writes.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from perception.clusters import euclidean_clusters
+from perception.cylinders import extract_cylinders, merge_collinear
+from perception.errors import CloudError
+from perception.filters import as_points, estimate_noise, estimate_normals, voxel_downsample
+from perception.graph import CylinderGraph, Node, build_graph
+from perception.matching import Detection
+from perception.parse_config import ParseConfig
+from perception.planes import Plane, remove_planes
+
+__all__ = ["Cylinder", "SceneModel", "SceneObject", "parse_scene"]
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A cylinder found in the scene (the scene's frame, metres).
+
+    Attributes:
+        id: index in :attr:`SceneModel.cylinders`.
+        object: id of the object it belongs to.
+        center: (3,) on the axis, the middle of the inliers' extent along it.
+        axis: (3,) unit direction.
+        radius_m, length_m: size; length is the inliers' extent along the axis.
+        inliers: number of (voxel) points on it.
+        arc_deg: how much of its circle the inliers cover.
+        rms_m: RMS residual of its inliers.
+        inlier_indices: indices into :attr:`SceneModel.points`.
+    """
+
+    id: int
+    object: int
+    center: np.ndarray
+    axis: np.ndarray
+    radius_m: float
+    length_m: float
+    inliers: int
+    arc_deg: float
+    rms_m: float
+    inlier_indices: np.ndarray = field(repr=False)
+
+    def to_dict(self) -> dict:
+        return {
+            "id": self.id,
+            "object": self.object,
+            "center": self.center.tolist(),
+            "axis": self.axis.tolist(),
+            "radius_m": self.radius_m,
+            "length_m": self.length_m,
+            "inliers": self.inliers,
+        }
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """One cluster (after merging pieces of one pipe): its point count, cylinders and graph."""
+
+    id: int
+    points: int
+    cylinders: tuple[int, ...]
+    graph: CylinderGraph
+
+    def to_dict(self) -> dict:
+        edges = [[self.graph.nodes[i].cylinder_id, self.graph.nodes[j].cylinder_id, d] for i, j, d in self.graph.edges]
+        return {"id": self.id, "points": self.points, "cylinders": list(self.cylinders), "edges": edges}
+
+
+@dataclass(frozen=True)
+class SceneModel:
+    """What :func:`parse_scene` found.
+
+    Attributes:
+        points: (M, 3) voxel centroids the stages worked on.
+        normals: (M, 3) their unit normals.
+        point_plane, point_object, point_cylinder: (M,) index of the plane / object / cylinder
+            of each voxel point (-1 = none).
+        voxel_of_input: (N,) voxel of each input point (-1 for non-finite input points).
+        planes, cylinders, objects, detections: the findings.
+        noise_sigma_m: depth noise measured on the cloud (spread across local planes).
+        timings_s: seconds per stage and ``total``.
+    """
+
+    points: np.ndarray = field(repr=False)
+    normals: np.ndarray = field(repr=False)
+    point_plane: np.ndarray = field(repr=False)
+    point_object: np.ndarray = field(repr=False)
+    point_cylinder: np.ndarray = field(repr=False)
+    voxel_of_input: np.ndarray = field(repr=False)
+    planes: tuple[Plane, ...]
+    cylinders: tuple[Cylinder, ...]
+    objects: tuple[SceneObject, ...]
+    detections: tuple[Detection, ...]
+    noise_sigma_m: float
+    timings_s: dict[str, float]
+
+    def with_detections(self, detections: Sequence[Detection], seconds: float | None = None) -> SceneModel:
+        """A copy with these detections (and the matching time added to the timings)."""
+        timings = dict(self.timings_s)
+        if seconds is not None:
+            timings["match"] = timings.get("match", 0.0) + seconds
+            timings["total"] = timings.get("total", 0.0) + seconds
+        return replace(self, detections=tuple(detections), timings_s=timings)
+
+    def to_json(self) -> dict:
+        """The JSON document of ``activepick parse``: planes, cylinders, objects, detections, timings_s."""
+        return {
+            "planes": [{"normal": p.normal.tolist(), "d": p.d, "inliers": p.inliers} for p in self.planes],
+            "cylinders": [c.to_dict() for c in self.cylinders],
+            "objects": [o.to_dict() for o in self.objects],
+            "detections": [d.to_dict() for d in self.detections],
+            "timings_s": dict(self.timings_s),
+        }
+
+
+def _per_point_rays(points: np.ndarray, viewpoint: np.ndarray | None) -> np.ndarray | None:
+    if viewpoint is None:
+        return None
+    vp = np.asarray(viewpoint, float)
+    if vp.shape not in ((3,), points.shape):
+        raise CloudError(f"viewpoint must be (3,) or (N, 3) like the points {points.shape}; got {vp.shape}")
+    u = points - vp
+    return u / np.maximum(np.linalg.norm(u, axis=1), 1e-12)[:, None]
+
+
+def _junctions(fits, gap_m: float, reach_m: float) -> list[tuple[int, int]]:
+    """Pairs of non-parallel cylinders whose axes meet (within ``gap_m``) inside both extents
+    (each extended by the other's radius and ``reach_m``: the part nearest a junction is often
+    hidden or cut off)."""
+    out = []
+    for i in range(len(fits)):
+        for j in range(i + 1, len(fits)):  # a few dozen cylinders a scene
+            f, g = fits[i], fits[j]
+            n = np.cross(f.axis, g.axis)
+            nn = float(np.linalg.norm(n))
+            if nn < np.sin(np.radians(30.0)):
+                continue
+            w = g.center - f.center
+            if abs(w @ n) / nn > gap_m:  # distance between the axis lines
+                continue
+            # closest points of the two lines, as offsets along each axis from its centre
+            b = float(f.axis @ g.axis)
+            tf = (w @ f.axis - b * (w @ g.axis)) / (1 - b * b)
+            tg = (b * (w @ f.axis) - w @ g.axis) / (1 - b * b)
+            if abs(tf) <= f.length_m / 2 + g.radius_m + reach_m and abs(tg) <= g.length_m / 2 + f.radius_m + reach_m:
+                out.append((i, j))
+    return out
+
+
+def _union_find(n: int, groups: list[list[int]]) -> np.ndarray:
+    parent = np.arange(n)
+
+    def root(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for g in groups:
+        for k in g[1:]:
+            parent[root(k)] = root(g[0])
+    return np.array([root(i) for i in range(n)])
+
+
+def parse_scene(
+    points: np.ndarray, config: ParseConfig | None = None, viewpoint: np.ndarray | None = None
+) -> SceneModel:
+    """Parse a cloud into planes, objects, cylinders and cylinder graphs.
+
+    Args:
+        points: (N, 3) cloud in any frame, metres; non-finite rows are ignored.
+        config: every stage's parameters (defaults: :class:`ParseConfig`).
+        viewpoint: the sensor position, (3,), or one per point, (N, 3) for a fused multi-view
+            cloud. With it normals face the sensor and cylinder fits use the viewing rays
+            (unbiased under depth noise); without it, fits use radial residuals.
+
+    Returns:
+        The frozen scene model (no detections: see :func:`perception.detect`).
+
+    Raises:
+        CloudError: when ``points`` is not (N, 3) or ``viewpoint`` does not fit it.
+    """
+    cfg = config or ParseConfig()
+    rng = np.random.default_rng(cfg.seed)
+    timings: dict[str, float] = {}
+    t_all = time.perf_counter()
+
+    raw = np.asarray(points, dtype=np.float64)
+    if raw.ndim != 2 or raw.shape[1] != 3:
+        raise CloudError(f"points must be an (N, 3) array, got shape {raw.shape}")
+    finite = np.isfinite(raw).all(axis=1)
+    pts = as_points(raw)
+    vp = None if viewpoint is None else np.asarray(viewpoint, float)
+    if vp is not None and vp.ndim == 2:
+        if vp.shape != raw.shape:
+            raise CloudError(f"per-point viewpoint must be {raw.shape} like the points; got {vp.shape}")
+        vp = vp[finite]
+
+    t = time.perf_counter()
+    vox, inverse = voxel_downsample(pts, cfg.voxel.voxel_m)
+    counts = np.bincount(inverse, minlength=len(vox)).astype(np.float64)
+    rays_in = _per_point_rays(pts, vp)
+    rays = None
+    if rays_in is not None:
+        rays = np.column_stack([np.bincount(inverse, weights=rays_in[:, k], minlength=len(vox)) for k in range(3)])
+        rays /= np.maximum(np.linalg.norm(rays, axis=1), 1e-12)[:, None]
+    voxel_of_input = np.full(len(raw), -1, np.int64)
+    voxel_of_input[finite] = inverse
+    timings["voxel"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    # the depth noise sets every distance threshold below (never below the configured ones)
+    noise = estimate_noise(vox, rng)
+    timings["noise"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    # planes on a coarse grid (cheap normals, few points), then their fine points by distance
+    pc = cfg.planes
+    coarse, fine_to_coarse = voxel_downsample(vox, pc.coarse_voxel_m)
+    coarse_normals = estimate_normals(coarse, 2.5 * pc.coarse_voxel_m, cfg.normals.max_nn)
+    min_plane = max(int(pc.min_area_m2 / pc.coarse_voxel_m**2), 10)
+    planes, coarse_plane = remove_planes(
+        coarse,
+        coarse_normals,
+        distance_m=max(pc.distance_m, pc.coarse_noise_sigmas * noise),
+        normal_angle_deg=pc.normal_angle_deg,
+        min_inliers=min_plane,
+        max_planes=pc.max_planes,
+        hypotheses=pc.hypotheses,
+        sample_size=pc.sample_size,
+        rng=rng,
+        connect_m=1.5 * pc.coarse_voxel_m,
+    )
+    point_plane = np.full(len(vox), -1, np.int64)
+    if planes:
+        from scipy.spatial import cKDTree
+
+        pn = np.array([p.normal for p in planes])
+        pd = np.array([p.d for p in planes])
+        band = max(pc.remove_distance_m, pc.noise_sigmas * noise)
+        # a fine point is on plane k when it is within the band of k and in or next to one of
+        # k's coarse cells (one cell of dilation takes the plane's rim and corners too)
+        on_any = np.flatnonzero(coarse_plane >= 0)
+        off = np.flatnonzero(coarse_plane < 0)
+        dilated = coarse_plane.copy()
+        if len(on_any) and len(off):
+            _, near = cKDTree(coarse[on_any]).query(coarse[off], k=1, distance_upper_bound=1.8 * pc.coarse_voxel_m)
+            has = near < len(on_any)
+            dilated[off[has]] = coarse_plane[on_any[near[has]]]
+        k_of = dilated[fine_to_coarse]
+        idx_on = np.flatnonzero(k_of >= 0)
+        dist = np.einsum("ij,ij->i", vox[idx_on], pn[k_of[idx_on]]) + pd[k_of[idx_on]]
+        keep = np.abs(dist) < band
+        point_plane[idx_on[keep]] = k_of[idx_on[keep]]
+        counts_plane = np.bincount(point_plane[point_plane >= 0], minlength=len(planes))
+        planes = [Plane(p.normal, p.d, int(n)) for p, n in zip(planes, counts_plane, strict=True)]
+    timings["planes"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    normals = np.zeros_like(vox)
+    rest = np.flatnonzero(point_plane < 0)
+    normals[rest] = estimate_normals(
+        vox[rest], max(cfg.normals.radius_m, cfg.normals.noise_sigmas * noise), cfg.normals.max_nn
+    )
+    if rays is not None:
+        normals[np.einsum("ij,ij->i", normals, rays) > 0] *= -1  # face the sensor
+    if planes:
+        # second pass with the fine normals: any remaining point within the band of a plane whose
+        # normal agrees with it is on it (what the coarse cells missed at the plane's borders, or
+        # where a noisy plane fit leans across two parallel surfaces)
+        cos_min = np.cos(np.radians(pc.normal_angle_deg))
+        dist = np.abs(vox[rest] @ pn.T + pd)  # (R, P)
+        agree = np.abs(normals[rest] @ pn.T) > cos_min
+        score = np.where((dist < band) & agree, dist, np.inf)
+        k = np.argmin(score, axis=1)
+        hit = np.isfinite(score[np.arange(len(rest)), k])
+        point_plane[rest[hit]] = k[hit]
+        rest = rest[~hit]
+        counts_plane = np.bincount(point_plane[point_plane >= 0], minlength=len(planes))
+        planes = [Plane(p.normal, p.d, int(n)) for p, n in zip(planes, counts_plane, strict=True)]
+    timings["normals"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    cc = cfg.clusters
+    cluster_of_rest = euclidean_clusters(
+        vox[rest],
+        normals[rest],
+        distance_m=cc.distance_m,
+        normal_angle_deg=cc.normal_angle_deg,
+        min_points=cc.min_points,
+    )
+    n_clusters = int(cluster_of_rest.max()) + 1 if len(cluster_of_rest) else 0
+    point_cluster = np.full(len(vox), -1, np.int64)
+    point_cluster[rest] = cluster_of_rest
+    timings["clusters"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    yc = cfg.cylinders
+    distance = max(yc.distance_m, yc.noise_sigmas * noise)
+    order = np.argsort(point_cluster, kind="stable")
+    bounds = np.searchsorted(point_cluster[order], np.arange(-1, n_clusters + 1))
+    fits, fit_cluster = [], []
+    for k in range(n_clusters):
+        idx = order[bounds[k + 1] : bounds[k + 2]]
+        sub = extract_cylinders(
+            vox[idx],
+            normals[idx],
+            radius_min_m=yc.radius_min_m,
+            radius_max_m=yc.radius_max_m,
+            distance_m=distance,
+            normal_angle_deg=yc.normal_angle_deg,
+            min_inliers=yc.min_inliers,
+            min_arc_deg=yc.min_arc_deg,
+            max_cylinders=yc.max_cylinders,
+            batches=yc.batches,
+            batch_size=yc.batch_size,
+            sample_size=yc.sample_size,
+            pair_max_distance_m=yc.pair_max_distance_m,
+            max_gap_m=yc.max_gap_m,
+            rng=rng,
+            rays=None if rays is None else rays[idx],
+            weights=counts[idx],
+            refine_points=yc.refine_points,
+            min_length_m=yc.min_length_m,
+        )
+        for f in sub:
+            fits.append(replace(f, inliers=idx[f.inliers]))
+            fit_cluster.append(k)
+    merged, groups = merge_collinear(
+        fits,
+        vox,
+        angle_deg=yc.merge_angle_deg,
+        radius_tol_m=yc.merge_radius_m,
+        offset_m=yc.merge_offset_m,
+        max_gap_m=yc.merge_gap_m,
+        loss_scale_m=distance,
+        rays=rays,
+        weights=counts,
+    )
+    # clusters joined by a merged cylinder are one object, and so are clusters whose cylinders
+    # meet at a junction (the normal-angle condition cuts a T or an elbow where its parts meet)
+    cluster_groups = [[fit_cluster[g] for g in grp] for grp in groups]
+    links = [
+        [cluster_groups[i][0], cluster_groups[j][0]]
+        for i, j in _junctions(merged, yc.junction_gap_m, yc.junction_reach_m)
+        if cluster_groups[i][0] != cluster_groups[j][0]
+    ]
+    root = _union_find(n_clusters, cluster_groups + links) if n_clusters else np.empty(0, np.int64)
+    timings["cylinders"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    roots, object_of_cluster = np.unique(root, return_inverse=True) if n_clusters else (np.empty(0), np.empty(0, int))
+    point_object = (
+        np.where(point_cluster >= 0, object_of_cluster[np.maximum(point_cluster, 0)], -1)
+        if n_clusters
+        else np.full(len(vox), -1, np.int64)
+    )
+    fit_object = [int(object_of_cluster[cluster_groups[i][0]]) for i in range(len(merged))]
+    # ids: by object, then by size (the graph's insertion order: largest primitive first)
+    order_fits = sorted(range(len(merged)), key=lambda i: (fit_object[i], -len(merged[i].inliers)))
+    cylinders: list[Cylinder] = []
+    point_cylinder = np.full(len(vox), -1, np.int64)
+    for new_id, i in enumerate(order_fits):
+        f = merged[i]
+        cylinders.append(
+            Cylinder(
+                new_id,
+                fit_object[i],
+                f.center,
+                f.axis,
+                float(f.radius_m),
+                float(f.length_m),
+                len(f.inliers),
+                f.arc_deg,
+                f.rms_m,
+                f.inliers,
+            )
+        )
+        point_cylinder[f.inliers] = new_id
+    objects = []
+    n_points = np.bincount(point_object[point_object >= 0], minlength=len(roots))
+    for o in range(len(roots)):
+        cyl = [c for c in cylinders if c.object == o]
+        graph = build_graph([Node(c.id, c.radius_m, c.length_m, c.center, c.axis) for c in cyl])
+        objects.append(SceneObject(o, int(n_points[o]), tuple(c.id for c in cyl), graph))
+    timings["graph"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t_all
+    for a in (vox, normals, point_plane, point_object, point_cylinder, voxel_of_input):
+        a.flags.writeable = False  # the model is frozen: so are its arrays
+    return SceneModel(
+        points=vox,
+        normals=normals,
+        point_plane=point_plane,
+        point_object=point_object,
+        point_cylinder=point_cylinder,
+        voxel_of_input=voxel_of_input,
+        planes=tuple(planes),
+        cylinders=tuple(cylinders),
+        objects=tuple(objects),
+        detections=(),
+        noise_sigma_m=noise,
+        timings_s=timings,
+    )

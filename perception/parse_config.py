@@ -1,0 +1,180 @@
+"""Configuration of scene parsing and matching: one pydantic model per stage under :class:`ParseConfig`.
+
+Defaults suit a Kinect-class camera 0.5-1.2 m from pipes of 1.5-4.5 cm radius. Lengths in
+metres, angles in degrees (the names say so). Bad values are rejected, never clamped.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+__all__ = [
+    "ClusterConfig",
+    "CylinderConfig",
+    "MatchConfig",
+    "NormalsConfig",
+    "ParseConfig",
+    "PlaneConfig",
+    "VoxelConfig",
+    "load_parse_config",
+]
+
+
+class _Stage(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class VoxelConfig(_Stage):
+    """Voxel-grid averaging, the first stage."""
+
+    voxel_m: float = Field(0.004, gt=0, le=0.1)
+    """Cube edge: ~2 pixels at 1 m on a 640x480 Kinect; small against a 1.5 cm radius."""
+
+
+class NormalsConfig(_Stage):
+    """Normals from the covariance of neighbours (Open3D hybrid KD-tree search)."""
+
+    radius_m: float = Field(0.012, gt=0)
+    noise_sigmas: float = Field(3.0, ge=0)
+    """The radius grows to this many noise standard deviations on noisy clouds."""
+    max_nn: int = Field(30, ge=3)
+
+
+class PlaneConfig(_Stage):
+    """Iterative RANSAC plane removal (box floor, walls, table), on a coarse voxel grid."""
+
+    coarse_voxel_m: float = Field(0.012, gt=0)
+    """Planes are found on this coarser grid (normals there are cheap and steady)."""
+    coarse_noise_sigmas: float = Field(1.5, ge=0)
+    """... widened to this many noise standard deviations on noisy clouds."""
+    distance_m: float = Field(0.005, gt=0)
+    """Inlier distance to the plane on the coarse grid (its cells average the noise away; the
+    box floor lies 1 cm above the table and must stay a plane of its own)."""
+    normal_angle_deg: float = Field(20.0, gt=0, lt=90)
+    """Inlier normals within this angle of the plane's normal."""
+    min_area_m2: float = Field(0.015, gt=0)
+    """A plane covers at least this area (inliers x coarse voxel area): more than a pipe's flank."""
+    remove_distance_m: float = Field(0.005, gt=0)
+    """Fine points of a plane's coarse cells within this distance of it are removed ..."""
+    noise_sigmas: float = Field(2.5, ge=0)
+    """... or within this many standard deviations of the measured noise."""
+    max_planes: int = Field(10, ge=0)
+    hypotheses: int = Field(200, ge=1)
+    sample_size: int = Field(1500, ge=10)
+    """Hypotheses are scored on at most this many points."""
+
+
+class ClusterConfig(_Stage):
+    """Euclidean clustering with a normal-angle condition."""
+
+    distance_m: float = Field(0.008, gt=0)
+    """Neighbours closer than this are linked (2 voxels)."""
+    normal_angle_deg: float = Field(35.0, gt=0, le=90)
+    """... if their normals differ by less than this (neighbours 8 mm apart on a 1.5 cm radius
+    differ by ~30 degrees)."""
+    min_points: int = Field(80, ge=1)
+    """Smaller clusters are dropped: 80 points of 4 mm voxels are ~13 cm2, too little to fit a
+    cylinder to reliably."""
+
+
+class CylinderConfig(_Stage):
+    """Cylinders by sample consensus in each cluster."""
+
+    radius_min_m: float = Field(0.008, gt=0)
+    radius_max_m: float = Field(0.08, gt=0)
+    distance_m: float = Field(0.005, gt=0)
+    """Inlier distance to the surface (raised to ``noise_sigmas`` x the measured noise)."""
+    noise_sigmas: float = Field(2.5, ge=0)
+    """The inlier distance becomes at least this many standard deviations of the measured depth
+    noise (0 = fixed ``distance_m``)."""
+    normal_angle_deg: float = Field(30.0, gt=0, lt=90)
+    """Inlier normals within this angle of the radial direction."""
+    min_inliers: int = Field(40, ge=6)
+    min_length_m: float = Field(0.0, ge=0)
+    """Shorter pieces are not kept (0 = any length)."""
+    min_arc_deg: float = Field(90.0, ge=0, le=360)
+    """Inliers must cover at least this much of the circle (a flat patch covers little)."""
+    max_cylinders: int = Field(6, ge=1)
+    """Per cluster."""
+    batches: int = Field(2, ge=1)
+    batch_size: int = Field(256, ge=1)
+    sample_size: int = Field(600, ge=10)
+    refine_points: int = Field(3000, ge=20)
+    pair_max_distance_m: float = Field(0.08, gt=0)
+    max_gap_m: float = Field(0.025, gt=0)
+    """Inliers further apart than this along the axis are different cylinders."""
+    merge_angle_deg: float = Field(5.0, gt=0)
+    merge_radius_m: float = Field(0.005, ge=0)
+    merge_offset_m: float = Field(0.01, gt=0)
+    merge_gap_m: float = Field(0.15, ge=0)
+    """Pieces of one pipe split by an occluder are merged across gaps up to this long."""
+    junction_gap_m: float = Field(0.01, ge=0)
+    """Cylinders in different clusters whose axes pass within this of each other, inside both
+    extents, are parts of one object (a T or an elbow cut at its junction by the normal check)."""
+    junction_reach_m: float = Field(0.02, ge=0)
+    """... each extent extended by the other's radius and this much."""
+
+    @model_validator(mode="after")
+    def _radii(self) -> CylinderConfig:
+        if self.radius_min_m >= self.radius_max_m:
+            raise ValueError(f"radius_min_m ({self.radius_min_m}) must be < radius_max_m ({self.radius_max_m})")
+        return self
+
+
+class MatchConfig(_Stage):
+    """Template-graph matching (Algorithm 1)."""
+
+    radius_tol_m: float = Field(0.005, gt=0)
+    """Nodes are similar when their radii differ by less than this ..."""
+    length_tol_m: float = Field(0.05, ge=0)
+    """... and the observed length is at most the template's plus this (occlusion shortens,
+    nothing lengthens)."""
+    min_length_fraction: float = Field(0.25, ge=0, le=1)
+    """... and at least this share of the template's length."""
+    distance_tol_m: float = Field(0.02, gt=0)
+    """Edges are similar when their centre distances differ by less than this plus the centre
+    shift that the nodes' missing lengths allow."""
+    angle_tol_deg: float = Field(10.0, gt=0, lt=90)
+    """... and the angles between their axes differ by less than this."""
+    line_tol_m: float = Field(0.015, gt=0)
+    """A matched scene axis must pass within this of the posed template axis."""
+    trials: int = Field(12, ge=1)
+    """Runs of Algorithm 1 per object: every template node as the start (in a random order),
+    with its most similar scene node, then its second most similar, ..."""
+    min_completeness: float = Field(0.5, gt=0, le=1)
+    """Share of template nodes matched for a detection."""
+    min_matches: int = Field(2, ge=1)
+    """A pose needs two non-parallel primitives (fewer only for one-node templates)."""
+    max_per_object: int = Field(2, ge=1)
+
+
+class ParseConfig(_Stage):
+    """Every stage of :func:`perception.parse_scene`."""
+
+    seed: int = 0
+    voxel: VoxelConfig = VoxelConfig()
+    normals: NormalsConfig = NormalsConfig()
+    planes: PlaneConfig = PlaneConfig()
+    clusters: ClusterConfig = ClusterConfig()
+    cylinders: CylinderConfig = CylinderConfig()
+    matching: MatchConfig = MatchConfig()
+
+
+def load_parse_config(path: str | Path | None) -> ParseConfig:
+    """A :class:`ParseConfig` from a YAML file (missing keys take their defaults); defaults for None.
+
+    Raises:
+        FileNotFoundError: when the file does not exist.
+        pydantic.ValidationError: for unknown keys or bad values (the message names them).
+    """
+    if path is None:
+        return ParseConfig()
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no such config file: {path}")
+    data = yaml.safe_load(path.read_text()) or {}
+    return ParseConfig.model_validate(data)

@@ -1,0 +1,159 @@
+"""Cylinder sample consensus and refinement on synthetic views (radius, axis, arc, merging)."""
+
+import numpy as np
+import pytest
+from parse_synth import view_cylinder
+
+from perception.cylinders import (
+    arc_coverage_deg,
+    cylinder_hypotheses,
+    extract_cylinders,
+    merge_collinear,
+    refine_cylinder,
+)
+from perception.filters import estimate_normals, voxel_downsample
+
+PARAMS = dict(
+    radius_min_m=0.008,
+    radius_max_m=0.1,
+    normal_angle_deg=30,
+    min_inliers=40,
+    min_arc_deg=90,
+    max_cylinders=4,
+    batches=2,
+    batch_size=256,
+    sample_size=600,
+    pair_max_distance_m=0.08,
+    max_gap_m=0.025,
+)
+
+
+def _angle_deg(a, b):
+    return np.degrees(np.arccos(np.clip(abs(a @ b), 0, 1)))
+
+
+def _prepare(points, viewpoint, voxel=0.004):
+    vox, inv = voxel_downsample(points, voxel)
+    u = points - viewpoint
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    rays = np.stack([np.bincount(inv, weights=u[:, k]) for k in range(3)], axis=1)
+    rays /= np.linalg.norm(rays, axis=1)[:, None]
+    return vox, estimate_normals(vox, 0.012), rays, np.bincount(inv).astype(float)
+
+
+def test_hypothesis_from_two_oriented_points_is_exact():
+    rng = np.random.default_rng(0)
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    c0, r = np.array([0.1, 0.2, 1.0]), 0.03
+    e1 = np.cross(axis, [1, 0, 0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    ang = rng.uniform(0, 2 * np.pi, (50, 2))
+    t = rng.uniform(-0.1, 0.1, (50, 2))
+    n1 = np.cos(ang[:, :1]) * e1 + np.sin(ang[:, :1]) * e2
+    n2 = np.cos(ang[:, 1:]) * e1 + np.sin(ang[:, 1:]) * e2
+    p1, p2 = c0 + r * n1 + t[:, :1] * axis, c0 + r * n2 + t[:, 1:] * axis
+    c, a, rad, valid = cylinder_hypotheses(p1, n1, p2, n2)
+    assert valid.all()
+    np.testing.assert_allclose(rad, r, atol=1e-9)
+    np.testing.assert_allclose(np.abs(a @ axis), 1.0, atol=1e-9)
+    # the axis point lies on the true axis line
+    d = c - c0
+    np.testing.assert_allclose(np.linalg.norm(d - (d @ axis)[:, None] * axis, axis=1), 0, atol=1e-9)
+
+
+@pytest.mark.parametrize("radius", [0.015, 0.03, 0.045])
+def test_fit_at_1mm_noise_within_1mm_radius_and_half_degree(radius):
+    rng = np.random.default_rng(1)
+    axis = np.array([1.0, 0.2, 0.1]) / np.linalg.norm([1.0, 0.2, 0.1])
+    pts, vp = view_cylinder([0.0, 0.0, 0.9], axis, radius, 0.25, 0.001, rng)
+    vox, normals, rays, w = _prepare(pts, vp)
+    fits = extract_cylinders(
+        vox, normals, distance_m=0.005, rng=np.random.default_rng(0), rays=rays, weights=w, **PARAMS
+    )
+    assert len(fits) == 1
+    f = fits[0]
+    assert abs(f.radius_m - radius) < 0.001
+    assert _angle_deg(f.axis, axis) < 0.5
+    assert abs(f.length_m - 0.25) < 0.01
+    assert np.linalg.norm(f.center - [0.0, 0.0, 0.9]) < 0.005  # middle of the extent, on the axis
+
+
+def test_ray_residuals_remove_the_radius_shrinkage_of_depth_noise():
+    # 4.2 mm depth noise at 1 m (Blensor 0.19 px): radial residuals shrink r by ~1.3 mm, rays do not
+    rng = np.random.default_rng(2)
+    r = 0.03
+    errs_ray, errs_radial = [], []
+    for _ in range(4):
+        pts, _ = view_cylinder([0.0, 0.0, 1.0], [1.0, 0, 0], r, 0.3, 0.0042, rng)
+        rays = pts / np.linalg.norm(pts, axis=1)[:, None]
+        _, _, r_ray, _ = refine_cylinder(pts, np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), r, 0.01, rays=rays)
+        _, _, r_rad, _ = refine_cylinder(pts, np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), r, 0.01)
+        errs_ray.append(r_ray - r)
+        errs_radial.append(r_rad - r)
+    assert abs(np.mean(errs_ray)) < 0.0005
+    assert np.mean(errs_radial) < -0.0008  # the bias the ray model corrects is real
+
+
+def test_arc_coverage_of_a_single_view_is_about_half_the_circle():
+    rng = np.random.default_rng(3)
+    pts, _ = view_cylinder([0.0, 0.0, 0.8], [1.0, 0, 0], 0.03, 0.2, 0.0, rng)
+    arc = arc_coverage_deg(pts, np.array([0, 0, 0.8]), np.array([1.0, 0, 0]))
+    assert 150 <= arc <= 190
+
+
+def test_flat_patch_is_not_a_cylinder():
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(-0.1, 0.1, (3000, 2))
+    pts = np.column_stack([xy, 0.8 + 0.0005 * rng.standard_normal(3000)])
+    normals = np.tile([0, 0, 1.0], (3000, 1))
+    assert extract_cylinders(pts, normals, distance_m=0.004, rng=np.random.default_rng(0), **PARAMS) == []
+
+
+def test_two_crossing_cylinders_in_one_cluster_are_both_found():
+    rng = np.random.default_rng(5)
+    a1, a2 = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    p1, vp = view_cylinder([0.0, 0.0, 0.9], a1, 0.02, 0.25, 0.001, rng)
+    p2, _ = view_cylinder([0.0, 0.0, 0.93], a2, 0.025, 0.25, 0.001, rng)
+    pts = np.vstack([p1, p2])
+    vox, normals, rays, w = _prepare(pts, vp)
+    fits = extract_cylinders(
+        vox, normals, distance_m=0.005, rng=np.random.default_rng(0), rays=rays, weights=w, **PARAMS
+    )
+    radii = sorted(f.radius_m for f in fits if f.length_m > 0.1)
+    assert len(radii) == 2
+    assert abs(radii[0] - 0.02) < 0.0015 and abs(radii[1] - 0.025) < 0.0015
+
+
+def test_pieces_of_one_pipe_split_by_an_occluder_are_merged():
+    rng = np.random.default_rng(6)
+    pts, vp = view_cylinder([0.0, 0.0, 0.9], [1.0, 0, 0], 0.025, 0.4, 0.001, rng)
+    pts = pts[np.abs(pts[:, 0]) > 0.04]  # an 8 cm gap, as if something lay across the pipe
+    vox, normals, rays, w = _prepare(pts, vp)
+    fits = extract_cylinders(
+        vox, normals, distance_m=0.005, rng=np.random.default_rng(0), rays=rays, weights=w, **PARAMS
+    )
+    assert len(fits) == 2  # the gap separates the inliers
+    merged, groups = merge_collinear(
+        fits,
+        vox,
+        angle_deg=5,
+        radius_tol_m=0.005,
+        offset_m=0.01,
+        max_gap_m=0.15,
+        loss_scale_m=0.005,
+        rays=rays,
+        weights=w,
+    )
+    assert len(merged) == 1 and sorted(groups[0]) == [0, 1]
+    assert abs(merged[0].length_m - 0.4) < 0.01
+    assert abs(merged[0].radius_m - 0.025) < 0.001
+
+
+def test_same_seed_same_cylinders():
+    rng = np.random.default_rng(7)
+    pts, vp = view_cylinder([0.0, 0.0, 0.9], [1.0, 0.3, 0], 0.02, 0.2, 0.002, rng)
+    vox, normals, rays, w = _prepare(pts, vp)
+    f1 = extract_cylinders(vox, normals, distance_m=0.005, rng=np.random.default_rng(3), rays=rays, weights=w, **PARAMS)
+    f2 = extract_cylinders(vox, normals, distance_m=0.005, rng=np.random.default_rng(3), rays=rays, weights=w, **PARAMS)
+    assert len(f1) == len(f2) and all(a.radius_m == b.radius_m for a, b in zip(f1, f2, strict=True))

@@ -1,0 +1,109 @@
+"""parse_scene end to end: planes kept, cylinders found, graphs, JSON schema; detect() on a rendered T."""
+
+import json
+
+import numpy as np
+import pytest
+from parse_synth import view_cylinder, view_plane
+
+from perception.errors import CloudError
+from perception.parse import parse_scene
+from perception.parse_config import ParseConfig
+
+
+def _angle_deg(a, b):
+    return float(np.degrees(np.arccos(np.clip(abs(float(np.dot(a, b))), 0, 1))))
+
+
+@pytest.fixture(scope="module")
+def table_scene():
+    """A camera 0.8 m above a table (z = 0.8 in the camera frame) with two pipes lying on it."""
+    rng = np.random.default_rng(0)
+    table = view_plane([0, 0, -1.0], 0.8, 0.3, 0.001, rng)
+    a1 = np.array([1.0, 0.3, 0])
+    a1 /= np.linalg.norm(a1)
+    p1, _ = view_cylinder([0.0, -0.08, 0.8 - 0.02], a1, 0.02, 0.25, 0.001, rng)
+    p2, _ = view_cylinder([0.02, 0.12, 0.8 - 0.035], [0.2, -1.0, 0], 0.035, 0.18, 0.001, rng)
+    # the table behind the pipes is hidden: keep only table points not behind a pipe (roughly)
+    pts = np.vstack([table, p1, p2])
+    return pts, [(0.02, a1), (0.035, np.array([0.2, -1.0, 0]) / np.linalg.norm([0.2, -1.0, 0]))]
+
+
+def test_table_and_both_pipes_are_found(table_scene):
+    pts, truth = table_scene
+    sm = parse_scene(pts, viewpoint=np.zeros(3))
+    assert len(sm.planes) >= 1
+    assert _angle_deg(sm.planes[0].normal, [0, 0, 1]) < 1.0 and abs(abs(sm.planes[0].d) - 0.8) < 0.003
+    assert len(sm.cylinders) == 2
+    for r, a in truth:
+        best = min(sm.cylinders, key=lambda c: abs(c.radius_m - r))
+        assert abs(best.radius_m - r) < 0.001
+        assert _angle_deg(best.axis, a) < 0.5
+    assert set(sm.timings_s) >= {"voxel", "planes", "normals", "clusters", "cylinders", "graph", "total"}
+
+
+def test_json_has_exactly_the_documented_schema(table_scene):
+    pts, _ = table_scene
+    doc = json.loads(json.dumps(parse_scene(pts, viewpoint=np.zeros(3)).to_json()))
+    assert set(doc) == {"planes", "cylinders", "objects", "detections", "timings_s"}
+    assert set(doc["planes"][0]) == {"normal", "d", "inliers"}
+    assert set(doc["cylinders"][0]) == {"id", "object", "center", "axis", "radius_m", "length_m", "inliers"}
+    assert set(doc["objects"][0]) == {"id", "points", "cylinders", "edges"}
+    assert "total" in doc["timings_s"]
+    ids = {c["id"] for c in doc["cylinders"]}
+    for o in doc["objects"]:
+        for i, j, d in o["edges"]:
+            assert i in ids and j in ids and d >= 0
+
+
+def test_same_seed_same_scene_model(table_scene):
+    pts, _ = table_scene
+    a = parse_scene(pts, ParseConfig(seed=3), viewpoint=np.zeros(3)).to_json()
+    b = parse_scene(pts, ParseConfig(seed=3), viewpoint=np.zeros(3)).to_json()
+    a.pop("timings_s"), b.pop("timings_s")
+    assert a == b
+
+
+def test_bad_inputs_raise_perception_errors():
+    with pytest.raises(CloudError):
+        parse_scene(np.zeros((10, 2)))
+    with pytest.raises(CloudError):
+        parse_scene(np.zeros((10, 3)), viewpoint=np.zeros((5, 3)))
+    with pytest.raises(ValueError):
+        ParseConfig(cylinders={"radius_min_m": 0.05, "radius_max_m": 0.01})
+
+
+@pytest.mark.slow
+def test_rendered_tee_is_detected_at_its_pose():
+    from perception.camera import Intrinsics
+    from perception.depth import depth_to_cloud
+    from perception.sim.pipes import elbow_pipe, straight_pipe, tee_pipe
+    from perception.sim.render import DepthRenderer
+    from perception.sim.scene import SceneConfig, generate_scene
+    from perception.templates import detect, template_from_model
+    from perception.views import look_at
+
+    tee = tee_pipe(radius_m=0.025, length_m=0.22, branch_length_m=0.11)
+    cfg = SceneConfig(box_inner_m=(0.5, 0.4, 0.14))
+    scene = generate_scene(cfg, seed=4, models=[tee, straight_pipe(0.025, 0.2), elbow_pipe(0.025, 0.11)])
+    intr = Intrinsics.preset("kinect")
+    renderer = DepthRenderer(scene.meshes(), intr)
+    pts, origins = [], []
+    for eye in ([0.2, 0.3, 0.7], [0.6, -0.3, 0.7]):
+        T = look_at(np.array(eye), scene.box_center_base)
+        p = depth_to_cloud(renderer.render(T).depth, intr, T_frame_camera=T)
+        pts.append(p)
+        origins.append(np.broadcast_to(T[:3, 3], p.shape))
+    sm = parse_scene(np.vstack(pts), viewpoint=np.vstack(origins))
+    template = template_from_model(tee, cache_dir=False)
+    dets = detect(template, sm)
+    assert len(dets) == 1  # on the T, not on the straight pipe or the elbow
+    T_true = scene.objects[0].T_base_object
+    errs = []
+    # the T is the same after a half turn about its branch: either pose is right
+    for Tt in (T_true, T_true @ np.diag([-1.0, 1.0, -1.0, 1.0])):
+        for T in [dets[0].pose, *dets[0].symmetric_poses]:
+            dr = np.degrees(np.arccos(np.clip((np.trace(T[:3, :3].T @ Tt[:3, :3]) - 1) / 2, -1, 1)))
+            errs.append((np.linalg.norm(T[:3, 3] - Tt[:3, 3]), dr))
+    dt, dr = min(errs, key=lambda e: e[0] + e[1] / 1000)
+    assert dt < 0.005 and dr < 3.0

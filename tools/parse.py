@@ -1,0 +1,118 @@
+"""``activepick parse INPUT --json OUT``: planes, cylinders, cylinder graphs and detections of a scene.
+
+INPUT is a PLY/PCD file (coordinates kept in its frame) or a recording folder, whose depth
+frames are fused in the world frame (the base frame for a fixed base) with the poses it holds:
+``T_world_camera = T_world_base @ fk(q, flange) @ T_flange_camera``, the hand-eye transform taken
+from the recording's ``calibration.json`` (key ``T_flange_camera``) when present, else its
+nominal one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tools.errors import ToolError
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("input", type=Path, help="a .pcd / .ply file or a recording folder")
+    parser.add_argument("--json", type=Path, required=True, help="where to write the scene model")
+    parser.add_argument("--config", type=Path, default=None, help="YAML parse configuration (ParseConfig)")
+    parser.add_argument(
+        "--template",
+        action="append",
+        default=[],
+        metavar="NAME|MESH",
+        help="detect this template: a pipe kind (straight, elbow, tee, cross) or a mesh file; repeatable",
+    )
+    parser.add_argument("--png", type=Path, default=None, help="draw the result into this picture")
+    parser.add_argument("--seed", type=int, default=None, help="overrides the configuration's seed")
+
+
+def _hand_eye(rec, robot) -> np.ndarray:
+    calib = rec.root / "calibration.json"
+    if calib.is_file():
+        try:
+            return np.array(json.loads(calib.read_text())["T_flange_camera"], dtype=np.float64).reshape(4, 4)
+        except (KeyError, ValueError, TypeError) as e:
+            raise ToolError(f"{calib}: needs a 4x4 'T_flange_camera' ({e})") from None
+    if rec.meta.T_flange_camera_nominal is not None:
+        return np.asarray(rec.meta.T_flange_camera_nominal, dtype=np.float64)
+    return np.asarray(robot.T_flange_camera_nominal, dtype=np.float64)
+
+
+def load_recording_cloud(folder: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Fused (N, 3) points of a recording and the (N, 3) sensor position of each, world frame."""
+    from tqdm import tqdm
+
+    from perception.depth import depth_to_cloud
+    from perception.recording import read_recording
+    from robot import load_robot
+
+    rec = read_recording(folder)
+    if len(rec) == 0:
+        raise ToolError(f"{folder}: the recording has no frames")
+    robot = load_robot(rec.meta.robot)
+    X = _hand_eye(rec, robot)
+    flange = rec.meta.frame_names.get("flange", "flange")
+    points, origins = [], []
+    for fr in tqdm(rec.frames, desc="views", unit="view", leave=False):
+        T = fr.T_world_base @ robot.fk(fr.q, flange) @ X
+        p = depth_to_cloud(fr.load_depth(), rec.meta.intrinsics, T_frame_camera=T)
+        points.append(p)
+        origins.append(np.broadcast_to(T[:3, 3], p.shape))
+    return np.vstack(points), np.vstack(origins)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.input.exists():
+        raise FileNotFoundError(f"no such input: {args.input}")
+    if args.input.is_file() and args.input.suffix.lower() not in (".pcd", ".ply"):
+        raise ToolError(f"{args.input}: INPUT must be a .pcd or .ply file or a recording folder")
+
+    from pydantic import ValidationError
+
+    from perception.cloud_io import read_cloud
+    from perception.parse import parse_scene
+    from perception.parse_config import load_parse_config
+    from perception.templates import detect, template_from_name
+
+    try:
+        cfg = load_parse_config(args.config)
+    except ValidationError as e:
+        raise ToolError(f"{args.config}: bad configuration:\n{e}") from None
+    if args.seed is not None:
+        cfg = cfg.model_copy(update={"seed": args.seed})
+    templates = [template_from_name(name) for name in args.template]
+
+    if args.input.is_dir():
+        points, viewpoint = load_recording_cloud(args.input)
+    else:
+        cloud = read_cloud(args.input)
+        points, viewpoint = cloud.points, cloud.viewpoint_position
+    scene = parse_scene(points, cfg, viewpoint=viewpoint)
+    t0 = time.perf_counter()
+    detections = []
+    for tpl in templates:
+        detections += detect(tpl, scene, cfg.matching, seed=cfg.seed)
+    scene = scene.with_detections(detections, time.perf_counter() - t0 if templates else None)
+
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(scene.to_json(), indent=2) + "\n")
+    import yaml
+
+    args.json.with_suffix(".config.yaml").write_text(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False))
+    if args.png is not None:
+        from perception.draw import draw_scene
+
+        draw_scene(scene, args.png, title=args.input.name)
+    print(
+        f"{args.input}: {len(scene.planes)} planes, {len(scene.objects)} objects, {len(scene.cylinders)} cylinders, "
+        f"{len(scene.detections)} detections in {scene.timings_s['total']:.3f} s -> {args.json}"
+    )
+    return 0
