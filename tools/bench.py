@@ -24,6 +24,7 @@ BENCHES: dict[str, str] = {
     "estimation": "tools.bench_estimation",
     "sim": "tools.bench_sim",
     "perception": "tools.bench_perception",
+    "planning": "tools.bench_planning",
 }
 
 

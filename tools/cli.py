@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "scan": ("tools.scan", "drive the (simulated) arm through views of the box and record depth frames"),
     "calibrate": ("tools.calibrate", "hand-eye calibration from a recording (board, tracker or scans)"),
     "align": ("tools.align", "align a recording's views in one graph and fuse their clouds"),
+    "plan": ("tools.plan", "plan (and execute) a pick of a target: grasp, collision-free path, timed trajectory"),
 }
 
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import pose_error
+from tolerances import pose_error
 
 from robot import ConfigurationError, FrameNotFoundError
 

@@ -1,0 +1,86 @@
+"""Collision checker: pair filtering, world obstacles, batched checks agree with single ones."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planning.collision import CollisionChecker, self_collision_pairs
+from planning.errors import PlanningInputError
+from planning.world import Obstacle, World, box
+
+
+def test_self_pairs_drop_adjacent_and_same_joint(cyton):
+    pairs = self_collision_pairs(cyton)
+    gm = cyton.collision_model
+    joint = {g.name: g.parentJoint for g in gm.geometryObjects}
+    parents = list(cyton.model.parents)
+    for a, b in pairs.kept:
+        ja, jb = joint[a], joint[b]
+        assert ja != jb
+        assert parents[ja] != jb and parents[jb] != ja
+    assert pairs.adjacent > 0 and pairs.never > 0
+    assert self_collision_pairs(cyton) is pairs  # cached
+
+
+def test_box_at_the_tcp_collides_and_is_named(cyton):
+    q = cyton.neutral_q()
+    p = cyton.fk(q, "tcp")[:3, 3]
+    hit = CollisionChecker(cyton, World((box("block", (0.05, 0.05, 0.05), p),)))
+    assert not hit.is_valid(q)
+    assert any(b == "world/block" for _, b in hit.colliding_pairs(q))
+    far = CollisionChecker(cyton, World((box("block", (0.05, 0.05, 0.05), p + np.array([0.5, 0.5, 0.0])),)))
+    assert far.is_valid(q)
+
+
+def test_batch_matches_single_states(cyton, table_world):
+    checker = CollisionChecker(cyton, table_world)
+    Q = cyton.random_q(np.random.default_rng(3), 300)
+    batch = checker.valid(Q)
+    single = np.array([checker.is_valid(q) for q in Q])
+    assert np.array_equal(batch, single)
+    assert 0 < batch.mean() < 1  # the sample holds both kinds
+    assert checker.all_valid(Q[batch]) and not checker.all_valid(Q)
+
+
+def test_limits_are_part_of_validity(cyton):
+    checker = CollisionChecker(cyton)
+    q = cyton.neutral_q().copy()
+    q[0] = cyton.upper[0] + 0.1
+    assert not checker.valid(q)[0]
+
+
+def test_attached_object_moves_with_the_hand(cyton):
+    q = cyton.neutral_q()
+    T = np.eye(4)
+    T[:3, 3] = cyton.fk(q, "tcp")[:3, 3]
+    held = Obstacle("held", "sphere", (0.01,), T)
+    # A block 10 cm above the tcp: free with the arm alone, hit by the held object once lifted.
+    above = cyton.fk(q, "tcp")[:3, 3] + [0, 0, 0.12]
+    checker = CollisionChecker(cyton, World((box("block", (0.2, 0.2, 0.02), above),)), attached=(held,), attach_q=q)
+    assert checker.is_valid(q)
+    big = Obstacle("held", "box", (0.02, 0.02, 0.3), T)
+    checker = CollisionChecker(cyton, World((box("block", (0.2, 0.2, 0.02), above),)), attached=(big,), attach_q=q)
+    assert not checker.is_valid(q)
+
+
+def test_bad_shapes_rejected(cyton):
+    checker = CollisionChecker(cyton)
+    with pytest.raises(PlanningInputError):
+        checker.valid(np.zeros((3, 5)))
+    with pytest.raises(PlanningInputError):
+        Obstacle("x", "box", (0.1, -0.1, 0.1), np.eye(4))
+
+
+def test_hand_checker_agrees_with_the_full_arm(cyton):
+    from planning.collision import HandChecker
+
+    q = np.array([0.3, 0.8, 0.0, 0.7, 0.0, 0.6, 0.2])
+    T = cyton.fk(q, "tcp")
+    block = World((box("block", (0.03, 0.03, 0.03), T[:3, 3]),))
+    hand = HandChecker(cyton, block)
+    assert hand.n_hand >= 3  # gripper, fingers, camera, last link
+    far = T.copy()
+    far[:3, 3] += [0.3, 0.0, 0.0]
+    assert list(hand.free(np.stack([T, far]))) == [False, True]
+    assert not CollisionChecker(cyton, block).is_valid(q)

@@ -1,0 +1,128 @@
+"""``activepick plan``: a pick planned from a truth JSON and a parse JSON, executed on the
+simulated arm and on the emulated Dynamixel bus."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tools.cli import main
+
+
+def _truth(radius_m: float = 0.01) -> dict:
+    """A box on a table with one straight pipe on its floor, in the simulator's truth schema."""
+    T_box = np.eye(4)
+    T_box[:3, 3] = (0.3, 0.0, -0.06)
+    T_table = T_box.copy()
+    T_table[2, 3] -= 0.01
+    centre = [0.3, 0.02, -0.06 + radius_m + 0.0005]
+    return {
+        "config": {
+            "box_inner_m": [0.3, 0.3, 0.06],
+            "wall_thickness_m": 0.01,
+            "floor_thickness_m": 0.01,
+            "table_size_m": [1.0, 1.0],
+        },
+        "T_base_box": T_box.tolist(),
+        "T_base_table": T_table.tolist(),
+        "objects": [
+            {
+                "type": "straight",
+                "name": "straight",
+                "cylinders_base": [{"radius_m": radius_m, "length_m": 0.16, "center": centre, "axis": [0.0, 1.0, 0.0]}],
+            }
+        ],
+    }
+
+
+def test_plan_and_execute_on_the_simulated_arm(tmp_path):
+    scene = tmp_path / "truth.json"
+    scene.write_text(json.dumps(_truth()))
+    out = tmp_path / "plan.json"
+    assert (
+        main(["plan", "--scene", str(scene), "--target", "straight", "--arm", "sim", "--execute", "--json", str(out)])
+        == 0
+    )
+    report = json.loads(out.read_text())
+    assert report["target"] == "straight_0" and report["scene_kind"] == "truth"
+    ex = report["execution"]
+    assert ex["final_error_rad"] < 1e-6 and ex["tracking_error_rad"] < 1e-6
+    t = np.array(report["approach"]["t_s"])
+    assert t[0] == 0 and np.all(np.diff(t) > 0)
+
+
+def test_plan_from_a_parse_json(tmp_path):
+    truth = _truth()
+    c = truth["objects"][0]["cylinders_base"][0]
+    parsed = {
+        "planes": [{"normal": [0.0, 0.0, 1.0], "d": 0.06, "inliers": 5000}],
+        "cylinders": [
+            {
+                "id": 0,
+                "object": 0,
+                "center": c["center"],
+                "axis": c["axis"],
+                "radius_m": c["radius_m"],
+                "length_m": c["length_m"],
+                "inliers": 800,
+            }
+        ],
+        "objects": [{"id": 0, "points": 900, "cylinders": [0], "edges": []}],
+        "detections": [
+            {
+                "template": "straight",
+                "object": 0,
+                "pose": np.eye(4).tolist(),
+                "score": 0.9,
+                "completeness": 1.0,
+                "matches": [[0, 0]],
+            }
+        ],
+    }
+    scene = tmp_path / "scene.json"
+    scene.write_text(json.dumps(parsed))
+    out = tmp_path / "plan.json"
+    assert main(["plan", "--scene", str(scene), "--target", "straight", "--arm", "sim", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report["scene_kind"] == "parse" and report["target"] == "0"
+
+
+def test_unknown_target_is_a_plain_error(tmp_path, capsys):
+    scene = tmp_path / "truth.json"
+    scene.write_text(json.dumps(_truth()))
+    assert main(["plan", "--scene", str(scene), "--target", "teapot", "--json", str(tmp_path / "p.json")]) == 1
+    assert "teapot" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_execute_on_the_emulated_dynamixel_bus(tmp_path):
+    from robot.dynamixel import DynamixelConfig
+    from robot.dynamixel_emulator import EmulatedBus
+
+    scene = tmp_path / "truth.json"
+    scene.write_text(json.dumps(_truth()))
+    out = tmp_path / "plan.json"
+    config = DynamixelConfig.from_yaml()
+    with EmulatedBus.matching(config) as bus:
+        code = main(
+            [
+                "plan",
+                "--scene",
+                str(scene),
+                "--target",
+                "straight",
+                "--arm",
+                "dynamixel",
+                "--port",
+                bus.port_name,
+                "--execute",
+                "--json",
+                str(out),
+            ]
+        )
+    assert code == 0
+    report = json.loads(out.read_text())
+    # The servos' 4096-tick resolution: the arm ends within a few ticks of the planned lift.
+    assert report["execution"]["final_error_rad"] < 0.01
