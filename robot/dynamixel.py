@@ -852,6 +852,9 @@ class DynamixelArm:
             log_t.append(time.perf_counter() - t0)
             log_cmd.append(targets[k])
             log_meas.append(measured)
+        # The last step's speed is the trajectory's own, near zero where it ends at rest: a servo
+        # that lags would crawl to the goal. Resend the goal at a settling speed.
+        self._sync_write_goals(_goal_map(self._ids, targets[-1], _speed_units(self.velocity_limits * 0.2)))
         remaining = trajectory.duration_s - (time.perf_counter() - t0)
         self._wait_settled(targets[-1], max(remaining, 0.0) + cfg.settle_timeout_s, "execute")
         self._last_log = ExecutionLog(

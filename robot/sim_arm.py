@@ -85,7 +85,8 @@ class SimulatedArm:
                 f"{vmax[j]:.3f} > {self.robot.velocity_limits[j]:.3f} rad/s"
             )
         start = self.true_q + self.offset_rad
-        if np.max(np.abs(trajectory.q[0] - start)) > 1e-3:
+        # A plan starts from a noisy reading: accept what a position controller would blend away.
+        if np.max(np.abs(trajectory.q[0] - start)) > max(1e-3, 6 * self.encoder_noise_rad):
             raise TrajectoryError(
                 f"trajectory starts {np.max(np.abs(trajectory.q[0] - start)):.4f} rad away from the arm's position"
             )

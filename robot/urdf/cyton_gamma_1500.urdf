@@ -272,7 +272,7 @@
   <joint name="camera_mount" type="fixed">
     <parent link="flange"/>
     <child link="camera_link"/>
-    <origin xyz="0.05 0 0.005" rpy="0 0 0"/>
+    <origin xyz="0.05 0 -0.04" rpy="0 0 0"/>
   </joint>
   <link name="camera_link">
     <inertial>

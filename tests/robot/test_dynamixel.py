@@ -178,9 +178,9 @@ def test_trajectory_executed_and_read_back(bus, calibrated, bulk_read):
         # What was streamed: the trajectory sampled at 50 Hz, one sample a cycle.
         t_cmd = np.arange(1, 26) * 0.02
         np.testing.assert_allclose(log.q_commanded, traj.sample(t_cmd), atol=ONE_TICK_RAD / 2)
-        # With the Moving Speed that covers each step in one period (checked on the last step).
-        ticks = arm.q_to_ticks(log.q_commanded[-2:])
-        units = np.ceil(np.abs(ticks[1] - ticks[0]) * RAD_PER_TICK / 0.02 / SPEED_UNIT_RAD_S - 1e-9)
+        # The final goal is resent at a settling speed (20% of the limits), so that a servo lagging
+        # at the end of a trajectory that stops does not crawl at its last step's near-zero speed.
+        units = np.ceil(arm.velocity_limits * 0.2 / SPEED_UNIT_RAD_S - 1e-9)
         speed_regs = [bus.register(j.id, 32, 2) for j in config.joints]
         np.testing.assert_array_equal(speed_regs, units)
         # What was read (timing-independent properties: no wall-clock tolerances here): every
