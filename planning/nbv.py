@@ -91,19 +91,27 @@ def score_view(
     T_base_camera: np.ndarray,
     intrinsics,
     hypothesis_points: np.ndarray,
-    hypothesis_normals: np.ndarray,
+    hypothesis_normals: np.ndarray | None,
     motion_rad: float = 0.0,
     config: NBVConfig | None = None,
     states: np.ndarray | None = None,
 ) -> ViewScore:
-    """Score one candidate view (see the module's docstring)."""
+    """Score one candidate view (see the module's docstring).
+
+    ``hypothesis_normals`` None: the hypothesis is a volume (voxel centres), not a surface, and
+    every sample counts whichever way it faces.
+    """
     cfg = config or NBVConfig()
     states = grid.states() if states is None else states
     eye = np.asarray(T_base_camera)[:3, 3]
     hyp_seen = 0
     if len(hypothesis_points):
         pts = np.asarray(hypothesis_points, float)
-        facing = np.einsum("ij,ij->i", hypothesis_normals, eye - pts) > 0
+        facing = (
+            np.ones(len(pts), bool)
+            if hypothesis_normals is None
+            else np.einsum("ij,ij->i", hypothesis_normals, eye - pts) > 0
+        )
         flat, inside = grid.index(pts)
         unknown = ~inside | (states.reshape(-1)[flat] == UNKNOWN)
         cand = facing & unknown & in_view(pts, T_base_camera, intrinsics, cfg)
@@ -118,6 +126,6 @@ def score_view(
     else:
         scale = 1.0
     mask = in_view(unknown_centres, T_base_camera, intrinsics, cfg)
-    unk_seen = int(round(scale * grid.visible(unknown_centres[mask], eye, states).sum())) if mask.any() else 0
+    unk_seen = round(scale * float(grid.visible(unknown_centres[mask], eye, states).sum())) if mask.any() else 0
     score = hyp_seen + cfg.unknown_voxel_weight * unk_seen - cfg.motion_weight * motion_rad
     return ViewScore(float(score), hyp_seen, unk_seen, float(motion_rad))

@@ -25,6 +25,7 @@ BENCHES: dict[str, str] = {
     "sim": "tools.bench_sim",
     "perception": "tools.bench_perception",
     "planning": "tools.bench_planning",
+    "active": "tools.bench_active",
 }
 
 

@@ -1,7 +1,11 @@
-"""``activepick demo``: the main job end to end on built-in defaults, with a report.
+"""``activepick demo``: the whole active pick on a simulated scene, on built-in defaults.
 
-Today it is the Cyton model, its kinematics and a simulated arm driven through IK
-solutions; each later stage (simulated scan, alignment, parsing, grasp) joins it here.
+A Cyton with real-arm errors (encoder noise, joint zero offsets) and a wrist camera whose true
+hand-eye is 5 mm and 2 degrees off the URDF's: calibrate on a checkerboard, look at a box whose
+T pipe is partly hidden, align, parse, detect, take next best views until the T is complete,
+plan the grasp and execute it. ``report.json`` holds every stage's result, its error against
+the simulator's truth and its time; the pictures show the fused cloud, the cylinder graph, the
+detection, the views taken and the planned path.
 """
 
 from __future__ import annotations
@@ -15,52 +19,152 @@ import numpy as np
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("out/demo"), help="folder for report.json")
+    parser.add_argument("--out", type=Path, default=Path("out/demo"), help="folder for report.json and pictures")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random choice")
+    parser.add_argument("--strategy", choices=("nbv", "random", "circle"), default="nbv", help="how to choose views")
+    parser.add_argument("--max-views", type=int, default=4, help="view budget, the first view included")
+
+
+def _pose_error(T_est: np.ndarray, T_true: np.ndarray) -> dict:
+    dR = T_est[:3, :3].T @ T_true[:3, :3]
+    angle = float(np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1))))
+    return {"translation_mm": float(1e3 * np.linalg.norm(T_est[:3, 3] - T_true[:3, 3])), "rotation_deg": angle}
+
+
+class _Recorder:
+    """A camera that remembers the simulator's true pose of every frame (for the report only)."""
+
+    def __init__(self, camera):
+        self.camera, self.true_poses = camera, []
+
+    @property
+    def intrinsics(self):
+        return self.camera.intrinsics
+
+    def capture(self):
+        frame = self.camera.capture()
+        self.true_poses.append(self.camera.last_truth.T_base_camera)
+        return frame
 
 
 def run(args: argparse.Namespace) -> int:
-    from robot import SimulatedArm, load_robot
-    from tools.robot_cmd import ik_round_trip, summary
+    from perception.sim.noise import NoiseConfig
+    from perception.sim.occlusion import HiddenTargetConfig, default_first_view, hidden_target_scene
+    from perception.sim.scene import SceneConfig
+    from perception.templates import template_from_model
+    from planning.active import ActiveConfig, ActivePerception, Workcell
+    from tools.demo_report import detection_error, draw_demo, grasp_check
+    from tools.rig import calibrate_on_board, free_reach, make_rig
+    from tools.scan import ik_reach
 
+    t_start = time.perf_counter()
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    report: dict = {"seed": args.seed, "strategy": args.strategy, "stages": {}}
+    stages = report["stages"]
+
+    def stage(name: str, text: str) -> None:
+        print(f"[{time.perf_counter() - t_start:5.1f} s] {name}: {text}", flush=True)
+
+    # 1. the rig and its calibration
+    rig = make_rig(args.seed)
+    robot = rig.robot
+    stage(
+        "rig", f"Cyton, true hand-eye {_pose_error(rig.X_nominal, rig.X_true)['translation_mm']:.1f} mm off the URDF's"
+    )
     t0 = time.perf_counter()
-    report: dict = {"seed": args.seed}
-    robot = load_robot("cyton")
-    print(summary(robot))
-    report["robot"] = {
-        "name": robot.name,
-        "joints": list(robot.joint_names),
-        "flange_at_zero_m": robot.fk(np.zeros(robot.nq), "flange")[:3, 3].tolist(),
-        "T_flange_camera_nominal": robot.T_flange_camera_nominal.tolist(),
+    cal = calibrate_on_board(rig, out / "calibration", views=10, seed=args.seed, progress=lambda s: None)
+    X = cal.T_flange_camera
+    stages["calibrate"] = {
+        "views": len(cal.corner_rms_px),
+        "error_vs_truth": _pose_error(X, rig.X_true),
+        "nominal_error_vs_truth": _pose_error(rig.X_nominal, rig.X_true),
+        "std_trans_mm": (1e3 * cal.std_trans_m).tolist(),
+        "std_rot_deg": np.degrees(cal.std_rot_rad).tolist(),
+        "corner_rms_px": [float(x) for x in cal.corner_rms_px],
+        "time_s": time.perf_counter() - t0,
     }
-
-    ok, worst_p, worst_r = ik_round_trip(robot, "tcp", 100, args.seed)
-    print(f"[1/2] IK round trip: {ok}/100 random reachable tcp poses, worst {worst_p * 1e3:.3f} mm, {worst_r:.4f} deg")
-    report["ik_round_trip"] = {"reached": ok, "trials": 100, "worst_mm": worst_p * 1e3, "worst_deg": worst_r}
-
-    # A simulated arm with real-arm errors, sent to IK solutions of poses above a box.
-    rng = np.random.default_rng(args.seed)
-    arm = SimulatedArm(
-        robot, encoder_noise_rad=np.radians(0.05), joint_offset_rad=rng.normal(0, 0.002, robot.nq), seed=args.seed
+    e = stages["calibrate"]["error_vs_truth"]
+    stage(
+        "calibrate",
+        f"hand-eye from {len(cal.corner_rms_px)} board views: {e['translation_mm']:.2f} mm, "
+        f"{e['rotation_deg']:.3f} deg from the truth",
     )
-    errors_mm = []
-    for k in range(5):
-        T = np.eye(4)
-        T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # tcp pointing down
-        T[:3, 3] = (0.22 + 0.04 * np.cos(k), 0.08 * np.sin(2 * k), 0.15)
-        res = robot.ik(T, "tcp", seed=args.seed + k)
-        if not res.success:
-            continue
-        arm.move_to(res.q)
-        errors_mm.append(1e3 * np.linalg.norm(robot.fk(arm.true_q, "tcp")[:3, 3] - T[:3, 3]))
-    print(
-        f"[2/2] simulated arm: {len(errors_mm)}/5 poses reached in {arm.time_s:.2f} s of arm time; "
-        f"tcp error from the joint offsets {np.median(errors_mm):.2f} mm median"
-    )
-    report["simulated_arm"] = {"poses": len(errors_mm), "arm_time_s": arm.time_s, "tcp_error_mm": errors_mm}
 
-    report["wall_s"] = time.perf_counter() - t0
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
-    print(f"report: {args.out / 'report.json'} ({report['wall_s']:.1f} s)")
-    return 0 if ok == 100 and len(errors_mm) == 5 else 1
+    # 2. the scene: a T partly hidden from the first view
+    t0 = time.perf_counter()
+    first = default_first_view(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
+    # a T thin enough for the Cyton's 30 mm gripper stroke
+    hidden = hidden_target_scene(args.seed, first.T_base_camera, HiddenTargetConfig(target_radius_m=0.012))
+    scene = hidden.scene
+    target = scene.objects[hidden.target_index]
+    template = template_from_model(target.model, name="tee")
+    stages["scene"] = {
+        "objects": [o.model.kind for o in scene.objects],
+        "target_index": hidden.target_index,
+        "target_visible_from_first_view": hidden.visible_fraction,
+        "time_s": time.perf_counter() - t0,
+    }
+    stage(
+        "scene", f"{len(scene.objects)} pipes, the T {100 * hidden.visible_fraction:.0f}% visible from the first view"
+    )
+    rig.arm.move_to(first.q)
+    camera = _Recorder(rig.camera(scene.meshes(), noise=NoiseConfig(model="blensor", sigma_px=0.1)))
+    # the bin and the table are part of the cell's set-up, known before looking
+    workcell = Workcell(
+        scene.T_base_box,
+        scene.config.box_inner_m,
+        scene.config.wall_thickness_m,
+        scene.T_base_table,
+        scene.config.table_size_m,
+    )
+
+    # 3. the active loop and the pick
+    t0 = time.perf_counter()
+    loop = ActivePerception(
+        robot,
+        rig.arm,
+        camera,
+        X,
+        template,
+        workcell,
+        ActiveConfig(strategy=args.strategy, max_views=args.max_views, seed=args.seed),
+        progress=lambda line: stage("loop", line),
+        hand_eye_cov=cal.cov,
+    )
+    result = loop.run(pick=True)
+    stages["active"] = {
+        "stop_reason": result.stop_reason,
+        "views": len(result.views),
+        "completeness": result.completeness,
+        "camera_pose_errors": [
+            _pose_error(T, T_true) for T, T_true in zip(result.T_base_camera, camera.true_poses, strict=True)
+        ],
+        "hand_eye_after_alignment_vs_truth": _pose_error(result.T_flange_camera, rig.X_true),
+        "per_view": [
+            {
+                "q": v.q.tolist(),
+                "completeness": v.completeness,
+                "detected": v.detected,
+                "times_s": v.times_s,
+                "score": None if v.score is None else vars(v.score),
+            }
+            for v in result.views
+        ],
+        "timings_s": result.timings_s,
+        "time_s": time.perf_counter() - t0,
+    }
+    stages["parse"] = {
+        k: v for k, v in result.scene_model.to_json().items() if k in ("planes", "cylinders", "objects", "timings_s")
+    }
+    stages["detect"] = detection_error(result, target)
+    stages["grasp"] = grasp_check(rig, result, scene, hidden.target_index)
+    report["pictures"] = draw_demo(out, result, scene, rig, template)
+    report["wall_s"] = time.perf_counter() - t_start
+    (out / "report.json").write_text(json.dumps(report, indent=2, default=float) + "\n")
+    d, g = stages["detect"], stages["grasp"]
+    if d.get("found"):
+        stage("detect", f"T pose {d['translation_mm']:.1f} mm, {d['rotation_deg']:.2f} deg from the truth")
+    stage("grasp", g["summary"])
+    stage("done", f"report {out / 'report.json'}, pictures {', '.join(report['pictures'])}")
+    return 0 if g.get("picked") else 1

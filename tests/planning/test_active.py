@@ -1,0 +1,43 @@
+"""The active-perception loop on a simulated rig: it stops on its budget, and the grid fills in."""
+
+import numpy as np
+import pytest
+
+from perception.sim.occlusion import default_first_view
+from perception.sim.pipes import cross_pipe
+from perception.sim.scene import SceneConfig, generate_scene
+from perception.templates import template_from_model
+from planning.active import ActiveConfig, ActivePerception, Workcell
+from planning.occupancy import UNKNOWN
+
+
+@pytest.mark.slow
+def test_loop_ends_on_its_budget_when_the_target_is_absent():
+    from tools.rig import free_reach, make_rig
+    from tools.scan import ik_reach
+
+    scene = generate_scene(SceneConfig(n_objects=3, kinds=("straight",)), seed=3)
+    rig = make_rig(3)
+    first = default_first_view(free_reach(rig.robot, ik_reach(rig.robot), scene.config), q_start=rig.robot.neutral_q())
+    rig.arm.move_to(first.q)
+    camera = rig.camera(scene.meshes())
+    workcell = Workcell(
+        scene.T_base_box,
+        scene.config.box_inner_m,
+        scene.config.wall_thickness_m,
+        scene.T_base_table,
+        scene.config.table_size_m,
+    )
+    template = template_from_model(cross_pipe(radius_m=0.015, length_m=0.16), name="cross")  # not in the scene
+    lines = []
+    loop = ActivePerception(
+        rig.robot, rig.arm, camera, rig.X_true, template, workcell, ActiveConfig(max_views=2), progress=lines.append
+    )
+    unknown_before = int((loop.grid.states() == UNKNOWN).sum())
+    result = loop.run(pick=False)
+    assert result.stop_reason == "budget" and len(result.views) == 2
+    assert result.detection is None
+    # the second view was planned and executed: the arm is where the view was chosen
+    assert not np.allclose(result.views[0].q, result.views[1].q)
+    assert (result.grid.states() == UNKNOWN).sum() < 0.8 * unknown_before
+    assert any(line.startswith("next view") for line in lines)

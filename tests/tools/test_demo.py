@@ -1,0 +1,21 @@
+"""``activepick demo``: the whole loop runs and its report holds every section."""
+
+import json
+
+import pytest
+
+from tools.cli import main
+
+
+@pytest.mark.slow
+def test_demo_report_holds_every_section(tmp_path):
+    rc = main(["demo", "--out", str(tmp_path), "--seed", "0"])
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert set(report["stages"]) == {"calibrate", "scene", "active", "parse", "detect", "grasp"}
+    cal = report["stages"]["calibrate"]["error_vs_truth"]
+    assert cal["translation_mm"] < 2.0 and cal["rotation_deg"] < 0.3  # vs 5 mm / 2 deg nominal error
+    active = report["stages"]["active"]
+    assert 1 <= active["views"] <= 4 and len(active["camera_pose_errors"]) == active["views"]
+    for name in report["pictures"]:
+        assert (tmp_path / name).stat().st_size > 10_000
+    assert (rc == 0) == report["stages"]["grasp"]["picked"]

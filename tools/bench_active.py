@@ -1,0 +1,108 @@
+"""``activepick bench active``: views needed until the hidden T is complete, NBV against baselines.
+
+On scenes whose target T is partly hidden from the first view (the same scenes and first view
+for every strategy), the loop runs with each view strategy until the T's detection reaches the
+completeness goal or the budget is spent: next best view, random reachable views, and a fixed
+circle of views around the box. The hand-eye given to the loop is the true one moved by a
+calibration-sized error (0.6 mm, 0.2 degree: what ``activepick demo`` measures after its
+board calibration), so the views' poses are as good as a calibrated rig's, not perfect.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+STRATEGIES = ("nbv", "random", "circle")
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenes", type=int, default=30, help="scenes (seeds 0..N-1)")
+    parser.add_argument("--budget", type=int, default=6, help="views allowed per run, the first included")
+    parser.add_argument("--strategies", nargs="+", choices=STRATEGIES, default=list(STRATEGIES))
+    parser.add_argument("--goal", type=float, default=0.9, help="completeness that ends a run")
+
+
+def _run_one(seed: int, strategy: str, budget: int, goal: float, first, hidden, template) -> dict:
+    from perception.sim.noise import NoiseConfig
+    from planning.active import ActiveConfig, ActivePerception, Workcell
+    from tools.rig import make_rig
+    from tools.scan import perturbed_pose
+
+    rig = make_rig(seed, q0=first.q)
+    X = perturbed_pose(rig.X_true, 0.0006, math.radians(0.2), np.random.default_rng([seed, 5]))
+    scene = hidden.scene
+    camera = rig.camera(scene.meshes(), noise=NoiseConfig(model="blensor", sigma_px=0.1))
+    workcell = Workcell(
+        scene.T_base_box,
+        scene.config.box_inner_m,
+        scene.config.wall_thickness_m,
+        scene.T_base_table,
+        scene.config.table_size_m,
+    )
+    cfg = ActiveConfig(strategy=strategy, max_views=budget, completeness_goal=goal, seed=seed)
+    result = ActivePerception(rig.robot, rig.arm, camera, X, template, workcell, cfg).run(pick=False)
+    target = scene.objects[hidden.target_index].T_base_object
+    found = (
+        result.detection is not None and np.linalg.norm(np.asarray(result.detection.pose)[:3, 3] - target[:3, 3]) < 0.03
+    )
+    return {
+        "seed": seed,
+        "strategy": strategy,
+        "views": len(result.views),
+        "complete": result.stop_reason == "complete",
+        "stop_reason": result.stop_reason,
+        "completeness": result.completeness,
+        "found_at_target": bool(found),
+        "completeness_per_view": [v.completeness for v in result.views],
+        "timings_s": result.timings_s,
+    }
+
+
+def run(args: argparse.Namespace) -> dict:
+    from tqdm import tqdm
+
+    from perception.sim.occlusion import HiddenTargetConfig, default_first_view, hidden_target_scene
+    from perception.sim.scene import SceneConfig
+    from perception.templates import template_from_model
+    from robot import load_robot
+    from tools.rig import free_reach
+    from tools.scan import ik_reach
+
+    robot = load_robot("cyton")
+    first = default_first_view(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
+    runs = []
+    for k in tqdm(range(args.scenes), desc="bench active", unit="scene"):
+        seed = args.seed + k
+        hidden = hidden_target_scene(seed, first.T_base_camera, HiddenTargetConfig(target_radius_m=0.012))
+        template = template_from_model(hidden.scene.objects[hidden.target_index].model, name="tee")
+        for strategy in args.strategies:
+            runs.append(
+                {
+                    **_run_one(seed, strategy, args.budget, args.goal, first, hidden, template),
+                    "visible_from_first_view": hidden.visible_fraction,
+                }
+            )
+
+    summary = {}
+    for strategy in args.strategies:
+        rs = [r for r in runs if r["strategy"] == strategy]
+        # a run that never completes counts as needing one view more than the budget
+        needed = np.array([r["views"] if r["complete"] else args.budget + 1 for r in rs], float)
+        summary[strategy] = {
+            "scenes": len(rs),
+            "views_needed_mean": float(needed.mean()),
+            "views_needed_median": float(np.median(needed)),
+            "complete_within_budget": float(np.mean([r["complete"] for r in rs])),
+            "complete_within_4_views": float(np.mean([r["complete"] and r["views"] <= 4 for r in rs])),
+            "found_within_4_views": float(np.mean([r["found_at_target"] and r["views"] <= 4 for r in rs])),
+            "loop_s_median": float(np.median([sum(r["timings_s"].values()) for r in rs])),
+        }
+    out = {"scenes": args.scenes, "budget": args.budget, "goal": args.goal, "summary": summary, "runs": runs}
+    if "nbv" in summary and "circle" in summary:
+        c, n = summary["circle"]["views_needed_mean"], summary["nbv"]["views_needed_mean"]
+        out["nbv_fewer_views_than_circle"] = float(1 - n / c)
+    out["targets"] = {"nbv_fewer_views_than_circle": 0.30, "nbv_found_within_4_views": 0.95}
+    return out

@@ -1,0 +1,132 @@
+"""The simulated rig: a Cyton with real-arm errors, a wrist camera at a TRUE hand-eye, a scene.
+
+Wiring only (DESIGN.md: a simulated run is wiring done in ``tools/``): the simulator keeps the
+truth (true joints, true hand-eye, the scene), the estimators get what a real rig would give.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+DEG = math.pi / 180.0
+
+
+@dataclass
+class SimRig:
+    """A simulated arm and its truth.
+
+    Attributes:
+        robot: the NOMINAL model (what every estimator and planner uses).
+        arm: the simulated arm (reports measured joints; holds ``true_q``).
+        X_true: the TRUE hand-eye; ``X_nominal`` the URDF's.
+        joint_offset_rad: the arm's true encoder zero errors.
+    """
+
+    robot: object
+    arm: object
+    X_true: np.ndarray
+    X_nominal: np.ndarray
+    joint_offset_rad: np.ndarray
+    seed: int
+
+    def true_flange(self) -> np.ndarray:
+        return self.robot.fk(self.arm.true_q, "flange")
+
+    def camera(self, meshes, noise=None, min_range_m: float = 0.3):
+        """A simulated camera on this arm's flange, at the TRUE hand-eye."""
+        from perception.sim.camera_sim import SimulatedCamera
+
+        return SimulatedCamera(
+            meshes,
+            self.X_true,
+            self.true_flange,
+            noise=noise,
+            seed=self.seed + 2,
+            clock=lambda: self.arm.time_s,
+            min_range_m=min_range_m,
+        )
+
+
+def make_rig(
+    seed: int = 0,
+    encoder_noise_rad: float = 0.05 * DEG,
+    joint_offset_sigma_rad: float = 0.1 * DEG,
+    hand_eye_error: tuple[float, float] = (0.005, 2.0 * DEG),
+    q0: np.ndarray | None = None,
+) -> SimRig:
+    """A Cyton rig whose joints and hand-eye are off by the given errors (drawn from ``seed``)."""
+    from robot import SimulatedArm, load_robot
+    from tools.scan import perturbed_pose
+
+    rng = np.random.default_rng([seed, 7])
+    robot = load_robot("cyton")
+    offsets = rng.normal(0.0, joint_offset_sigma_rad, robot.nq)
+    arm = SimulatedArm(robot, q0, encoder_noise_rad=encoder_noise_rad, joint_offset_rad=offsets, seed=seed + 1)
+    X_nominal = robot.T_flange_camera_nominal
+    X_true = perturbed_pose(X_nominal, *hand_eye_error, rng)
+    return SimRig(robot, arm, X_true, X_nominal, offsets, seed)
+
+
+def free_reach(robot, reach, scene_config):
+    """``reach`` (IK) that also refuses configurations in collision with the box, the table or the arm."""
+    from perception.sim.scene import generate_scene
+    from planning.collision import CollisionChecker
+    from planning.world import world_from_truth
+
+    empty = generate_scene(scene_config.model_copy(update={"n_objects": 0}), seed=0)
+    checker = CollisionChecker(robot, world_from_truth(empty.truth_dict()))
+
+    def free(T: np.ndarray, q_seed: np.ndarray | None) -> np.ndarray | None:
+        q = reach(T, q_seed)
+        return q if q is not None and checker.is_valid(q) else None
+
+    return free
+
+
+def calibrate_on_board(rig: SimRig, out_dir: Path, views: int = 10, seed: int = 0, progress=print):
+    """Record a checkerboard session with the rig, then calibrate the hand-eye from the recording.
+
+    The board lies on the table (no box); the recording is written to ``out_dir`` exactly as a
+    real session would be, and :func:`estimation.handeye.calibrate_hand_eye` reads it back.
+    """
+    from estimation.handeye import calibrate_hand_eye
+    from perception.recording import RecordingMeta, RecordingWriter, read_recording
+    from perception.sim.board import Checkerboard
+    from perception.sim.scene import LABEL_FIRST_OBJECT, NamedMesh, SceneConfig, generate_scene
+    from tools.scan import plan_scan_views
+
+    rng = np.random.default_rng([seed, 11])
+    table = [m for m in generate_scene(SceneConfig(n_objects=0), seed=seed).meshes() if m.name == "table"]
+    board = Checkerboard(rows=6, cols=9, square_m=0.025)
+    T_base_board = np.eye(4)
+    T_base_board[:3, :3] = np.diag([1.0, -1.0, -1.0])  # face up: the board's z into the table
+    top = np.array([0.30, 0.0, SceneConfig().table_top_z_m + 0.003])
+    T_base_board[:3, 3] = top - T_base_board[:3, :3] @ [
+        board.cols * board.square_m / 2,
+        board.rows * board.square_m / 2,
+        0,
+    ]
+    v, t = board.mesh(0.003)
+    meshes = [*table, NamedMesh("board", LABEL_FIRST_OBJECT, v @ T_base_board[:3, :3].T + T_base_board[:3, 3], t)]
+    camera = rig.camera(meshes)
+    robot = rig.robot
+    meta = RecordingMeta(
+        intrinsics=camera.intrinsics,
+        robot=robot.name,
+        joint_names=robot.joint_names,
+        T_flange_camera_nominal=rig.X_nominal,
+        board=board.to_dict(),
+        extra={"simulated": True, "seed": seed},
+    )
+    plan = plan_scan_views(robot, top, views, rng, q_start=rig.arm.read_q())
+    with RecordingWriter(out_dir, meta, overwrite=True) as rec:
+        for k, view in enumerate(plan):
+            rig.arm.move_to(view.q, speed_scale=1.0)
+            frame = camera.capture()
+            rec.add(frame.depth, rig.arm.read_q(), frame.time_s, board_image=camera.capture_board(board, T_base_board))
+            progress(f"  board view {k + 1}/{len(plan)}")
+    return calibrate_hand_eye(read_recording(out_dir), robot)
