@@ -27,21 +27,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def _run_one(seed: int, strategy: str, budget: int, goal: float, first, hidden, template) -> dict:
     from perception.sim.noise import NoiseConfig
-    from planning.active import ActiveConfig, ActivePerception, Workcell
-    from tools.rig import make_rig
+    from planning.active import ActiveConfig, ActivePerception
+    from tools.rig import make_rig, workcell_of
     from tools.scan import perturbed_pose
 
     rig = make_rig(seed, q0=first.q)
     X = perturbed_pose(rig.X_true, 0.0006, math.radians(0.2), np.random.default_rng([seed, 5]))
     scene = hidden.scene
     camera = rig.camera(scene.meshes(), noise=NoiseConfig(model="blensor", sigma_px=0.1))
-    workcell = Workcell(
-        scene.T_base_box,
-        scene.config.box_inner_m,
-        scene.config.wall_thickness_m,
-        scene.T_base_table,
-        scene.config.table_size_m,
-    )
+    workcell = workcell_of(scene)
     cfg = ActiveConfig(strategy=strategy, max_views=budget, completeness_goal=goal, seed=seed)
     result = ActivePerception(rig.robot, rig.arm, camera, X, template, workcell, cfg).run(pick=False)
     target = scene.objects[hidden.target_index].T_base_object

@@ -27,7 +27,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="activepick", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="activepick",
+        description="Active perception for bin picking: calibrate, scan, align, parse, detect, look again, pick.",
+    )
     parser.add_argument("--version", action="version", version=f"activepick {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in COMMANDS.items():

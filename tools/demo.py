@@ -52,9 +52,9 @@ def run(args: argparse.Namespace) -> int:
     from perception.sim.occlusion import HiddenTargetConfig, default_first_view, hidden_target_scene
     from perception.sim.scene import SceneConfig
     from perception.templates import template_from_model
-    from planning.active import ActiveConfig, ActivePerception, Workcell
+    from planning.active import ActiveConfig, ActivePerception
     from tools.demo_report import detection_error, draw_demo, grasp_check
-    from tools.rig import calibrate_on_board, free_reach, make_rig
+    from tools.rig import calibrate_on_board, free_reach, make_rig, workcell_of
     from tools.scan import ik_reach
 
     t_start = time.perf_counter()
@@ -111,13 +111,7 @@ def run(args: argparse.Namespace) -> int:
     rig.arm.move_to(first.q)
     camera = _Recorder(rig.camera(scene.meshes(), noise=NoiseConfig(model="blensor", sigma_px=0.1)))
     # the bin and the table are part of the cell's set-up, known before looking
-    workcell = Workcell(
-        scene.T_base_box,
-        scene.config.box_inner_m,
-        scene.config.wall_thickness_m,
-        scene.T_base_table,
-        scene.config.table_size_m,
-    )
+    workcell = workcell_of(scene)
 
     # 3. the active loop and the pick
     t0 = time.perf_counter()

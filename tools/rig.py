@@ -51,6 +51,14 @@ class SimRig:
         )
 
 
+def workcell_of(scene):
+    """The simulated scene's bin and table as the loop knows them (part of the cell's set-up)."""
+    from planning.active import Workcell
+
+    cfg = scene.config
+    return Workcell(scene.T_base_box, cfg.box_inner_m, cfg.wall_thickness_m, scene.T_base_table, cfg.table_size_m)
+
+
 def make_rig(
     seed: int = 0,
     encoder_noise_rad: float = 0.05 * DEG,

@@ -13,16 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimation.factors import project
-from estimation.poses import exp_se3, inv, rotation_angle
+from estimation.poses import inv, rotation_angle
+from tools.scan import perturbed_pose
 
 DEG = np.pi / 180.0
-
-
-def perturbed(T: np.ndarray, trans_m: float, rot_rad: float, rng: np.random.Generator) -> np.ndarray:
-    """``T`` moved by exactly ``trans_m`` and ``rot_rad`` in random directions (right perturbation)."""
-    a = rng.normal(size=3)
-    t = rng.normal(size=3)
-    return T @ exp_se3(np.r_[rot_rad * a / np.linalg.norm(a), trans_m * t / np.linalg.norm(t)])
 
 
 def view_configurations(
@@ -103,7 +97,7 @@ def board_session(
     intr = Intrinsics.preset("xtion")
     K = (intr.fx, intr.fy, intr.cx, intr.cy)
     X_nom = robot.T_flange_camera_nominal
-    X_true = perturbed(X_nom, *hand_eye_error, rng)
+    X_true = perturbed_pose(X_nom, *hand_eye_error, rng)
     cb = Checkerboard(rows=6, cols=9, square_m=0.02)
     pts = cb.object_points()
     T_base_board = np.diag([1.0, -1.0, -1.0, 1.0])  # lying on the table, its z into the table
@@ -182,7 +176,7 @@ def scan_session(
     rng = np.random.default_rng(seed)
     scene = generate_scene(seed=seed)
     X_nom = robot.T_flange_camera_nominal
-    X_true = perturbed(X_nom, *hand_eye_error, rng)
+    X_true = perturbed_pose(X_nom, *hand_eye_error, rng)
     centre = np.asarray(scene.box_center_base, dtype=np.float64).copy()
     Q_cmd = view_configurations(robot, X_true, centre, n_views, rng, distance_m=distance_m, max_off_axis_rad=5 * DEG)
     offsets = rng.normal(0, joint_offset_sigma_rad, robot.nq)

@@ -7,13 +7,13 @@ from perception.sim.occlusion import default_first_view
 from perception.sim.pipes import cross_pipe
 from perception.sim.scene import SceneConfig, generate_scene
 from perception.templates import template_from_model
-from planning.active import ActiveConfig, ActivePerception, Workcell
+from planning.active import ActiveConfig, ActivePerception
 from planning.occupancy import UNKNOWN
 
 
 @pytest.mark.slow
 def test_loop_ends_on_its_budget_when_the_target_is_absent():
-    from tools.rig import free_reach, make_rig
+    from tools.rig import free_reach, make_rig, workcell_of
     from tools.scan import ik_reach
 
     scene = generate_scene(SceneConfig(n_objects=3, kinds=("straight",)), seed=3)
@@ -21,13 +21,7 @@ def test_loop_ends_on_its_budget_when_the_target_is_absent():
     first = default_first_view(free_reach(rig.robot, ik_reach(rig.robot), scene.config), q_start=rig.robot.neutral_q())
     rig.arm.move_to(first.q)
     camera = rig.camera(scene.meshes())
-    workcell = Workcell(
-        scene.T_base_box,
-        scene.config.box_inner_m,
-        scene.config.wall_thickness_m,
-        scene.T_base_table,
-        scene.config.table_size_m,
-    )
+    workcell = workcell_of(scene)
     template = template_from_model(cross_pipe(radius_m=0.015, length_m=0.16), name="cross")  # not in the scene
     lines = []
     loop = ActivePerception(
