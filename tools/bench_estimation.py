@@ -28,6 +28,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--projected", action="store_true", help="board corners projected + noise, not rendered + detected"
     )
+    parser.add_argument(
+        "--joint-offset-deg", type=float, default=0.1, help="alignment: std of the arm's joint zero offsets, degrees"
+    )
     parser.add_argument("--skip-real", action="store_true", help="leave out the real data sets")
     parser.add_argument("--skip-sim", action="store_true", help="leave out the simulated sessions")
 
@@ -114,7 +117,7 @@ def _surface_distance(scene, points: np.ndarray) -> float:
     return float(np.mean(d))
 
 
-def alignment(robot, trials: int, seed: int) -> dict:
+def alignment(robot, trials: int, seed: int, joint_offset_deg: float = 0.1) -> dict:
     from tqdm import tqdm
 
     from estimation.align import align_scans, fuse
@@ -153,7 +156,7 @@ def alignment(robot, trials: int, seed: int) -> dict:
     }
     T_err = exp_se3(np.r_[0, 0, 0, 0.05, 0, 0])  # 5 cm along x
     for k in tqdm(range(trials), desc="alignment", leave=False):
-        s = scan_session(robot, n_views=5, sigma_px=0.1, seed=seed + k)
+        s = scan_session(robot, n_views=5, sigma_px=0.1, joint_offset_sigma_rad=joint_offset_deg * DEG, seed=seed + k)
         T, cov = flange_poses(robot, s.Q_measured, sigma_q)
         T_true_f = robot.fk_batch(s.Q_true, "flange")
         rows["kin"] += [pose_error(a, b) for a, b in zip(T, T_true_f, strict=True)]
@@ -390,7 +393,7 @@ def run(args: argparse.Namespace) -> dict:
 
         robot = load_robot(args.robot)
         out["calibration"] = calibration(robot, args.trials, args.seed, rendered=not args.projected)
-        out["alignment"] = alignment(robot, max(2, args.trials // 2), args.seed)
+        out["alignment"] = alignment(robot, max(2, args.trials // 2), args.seed, args.joint_offset_deg)
     if not args.skip_real:
         real = {}
         for name, fn in (("visp_franka", visp), ("eth_robot_arm", lambda: eth(args.seed))):
