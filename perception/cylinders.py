@@ -11,7 +11,7 @@ circle. Several cylinders are taken out of one cluster in turn.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -148,29 +148,56 @@ def _inliers(points, normals, c, a, r, distance_m, cos_min):
 
 
 def arc_coverage_deg(
-    points: np.ndarray, center: np.ndarray, axis: np.ndarray, bin_deg: float = 10.0, min_per_bin: int = 2
+    points: np.ndarray,
+    center: np.ndarray,
+    axis: np.ndarray,
+    spacing_m: float = 0.0,
+    bin_deg: float = 10.0,
+    min_per_bin: int = 2,
 ) -> float:
     """Degrees of the longest unbroken arc around the axis covered by points.
 
-    The circle is cut in bins of ``bin_deg``; a bin is covered with ``min_per_bin`` points. Only
-    the longest circular run of covered bins counts: a big cylinder laid over the tops of two
-    pipes side by side covers two narrow strips, a pipe one wide arc.
+    The circle is cut in bins of ``bin_deg``; a bin is covered with ``min_per_bin`` points.
+    Runs of empty bins narrower than the angle that ``spacing_m`` (the largest expected distance
+    between neighbouring points, e.g. two voxel edges) subtends at the points' radius are no
+    break: voxel centroids of a thin pipe aligned with the voxel grid lie on a few lines along
+    its axis, a voxel apart (19 degrees on a 12 mm radius), with empty bins between them, and
+    would otherwise cover no arc at all. Only the longest run of covered bins counts: a big
+    cylinder laid over the tops of two pipes side by side covers two narrow strips, a pipe one
+    wide arc.
     """
+    if len(points) == 0:
+        return 0.0
     e1, e2 = perpendicular_basis(axis)
     v = points - center
-    ang = np.degrees(np.arctan2(v @ e2, v @ e1)) % 360.0
+    x, y = v @ e1, v @ e2
+    ang = np.degrees(np.arctan2(y, x)) % 360.0
     nbins = round(360.0 / bin_deg)
     covered = np.bincount(np.minimum((ang / bin_deg).astype(np.int64), nbins - 1), minlength=nbins) >= min_per_bin
-    if covered.all():
-        return 360.0
     if not covered.any():
         return 0.0
+    radius = float(np.median(np.hypot(x, y)))
+    bridge = int(np.degrees(spacing_m / max(radius, 1e-9)) // bin_deg)  # empty bins that are no break
+    if bridge > 0 and not covered.all():
+        c = np.roll(covered, -int(np.argmax(covered)))  # starts covered: every empty run is whole
+        edges = np.diff(np.r_[0, (~c).astype(np.int8), 0])
+        lo, hi = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        for a, b in zip(lo, hi, strict=True):  # a few runs at most
+            if b - a <= bridge:
+                c[a:b] = True
+        covered = c
+    if covered.all():
+        return 360.0
     # unroll the circle at an empty bin so that the longest run does not wrap around
     start = int(np.argmin(covered))
     c = np.roll(covered, -start).astype(np.int8)
     edges = np.diff(np.r_[0, c, 0])
     runs = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
     return float(runs.max() * bin_deg)
+
+
+_COS_TANGENT = np.cos(np.radians(60.0))
+_ARC_GAP_SPACINGS = 2.0  # neighbouring voxel centroids on a surface are up to ~1.5 voxel edges apart
 
 
 def _radial_residuals(points, c, a, r):
@@ -316,7 +343,7 @@ def _finish(points, normals, idx, c, a, r, distance_m, cos_min, max_gap_m):
     return idx[sel], c + a * 0.5 * (lo + hi), hi - lo, lo, hi
 
 
-def _make_fit(points, rays, weights, idx, c, a, r, loss_scale_m):
+def _make_fit(points, rays, weights, idx, c, a, r, loss_scale_m, spacing_m=0.0):
     """Refine on ``idx`` and describe the result (extent, arc, rms)."""
     c, a, r, rms = refine_cylinder(
         points[idx],
@@ -336,7 +363,7 @@ def _make_fit(points, rays, weights, idx, c, a, r, loss_scale_m):
         radius_m=r,
         length_m=hi - lo,
         inliers=idx,
-        arc_deg=arc_coverage_deg(points[idx], center, a),
+        arc_deg=arc_coverage_deg(points[idx], center, a, _ARC_GAP_SPACINGS * spacing_m),
         rms_m=rms,
     )
 
@@ -403,6 +430,8 @@ def extract_cylinders(
     weights: np.ndarray | None = None,
     refine_points: int = 3000,
     min_length_m: float = 0.0,
+    point_spacing_m: float = 0.0,
+    low_noise: bool = False,
 ) -> list[CylinderFit]:
     """Take cylinders out of one cluster, best first, until none is good enough.
 
@@ -424,9 +453,18 @@ def extract_cylinders(
             centroid stands for, so that noise spread over several voxels is not over-counted).
         refine_points: the refinement uses at most this many points (a random subset).
         min_length_m: shorter pieces are not cylinders (their axis is ill-defined).
+        point_spacing_m: distance between neighbouring points (the voxel edge): the arc check
+            bridges gaps between inliers up to two of it.
+        low_noise: the cloud's noise is small against ``distance_m``, so that its normals can
+            be trusted near junctions: points near a found surface whose normal is more than 60
+            degrees from its radial direction stay in the pool for the next cylinders (a
+            branch's start), and once all are found, the points they took are shared out by
+            best fit (:func:`_share_junctions`). On noisy clouds the former come back as
+            spurious cylinders and the latter stretches cylinders over the wide inlier bands.
     """
     cos_min = np.cos(np.radians(normal_angle_deg))
     free = np.arange(len(points))
+    taken = np.zeros(len(points), bool)  # points that accepted cylinders took out of the pool
     fits: list[CylinderFit] = []
     failures = 0
     # a cluster that yields nothing at the first try is given up (clutter); one with cylinders
@@ -472,7 +510,7 @@ def extract_cylinders(
             failures += 1
             continue
         idx, center, length, lo, hi = fin
-        arc = arc_coverage_deg(points[idx], center, a)
+        arc = arc_coverage_deg(points[idx], center, a, _ARC_GAP_SPACINGS * point_spacing_m)
         ok = (
             len(idx) >= min_inliers
             and arc >= min_arc_deg
@@ -483,8 +521,15 @@ def extract_cylinders(
         # with it, so that its noisy fringe does not come back as a spurious cylinder
         v = points[free] - c
         t = v @ a
-        d = np.linalg.norm(v - t[:, None] * a, axis=1)
+        radial = v - t[:, None] * a
+        d = np.linalg.norm(radial, axis=1)
         explained = (np.abs(d - r) < 1.5 * distance_m) & (t >= lo - distance_m) & (t <= hi + distance_m)
+        if low_noise:
+            # ... except, where normals can be trusted, points whose normal is far from radial: where
+            # a branch leaves its run, the branch's first centimetres lie inside the band, and
+            # taking them leaves a short branch (4 cm on a 12 mm T) a stub too short to fit
+            cos_radial = np.abs(np.einsum("ij,ij->i", normals[free], radial)) / np.maximum(d, 1e-12)
+            explained &= cos_radial > _COS_TANGENT
         explained[np.searchsorted(free, idx)] = True
         if not ok:
             failures += 1
@@ -506,8 +551,48 @@ def extract_cylinders(
                 rms_m=float(np.sqrt(np.mean(res**2))),
             )
         )
+        taken[free[explained]] = True
         free = free[~explained]
+    if low_noise and len(fits) > 1:
+        fits = _share_junctions(points, normals, np.flatnonzero(taken), fits, distance_m, cos_min, max_gap_m)
     return fits
+
+
+def _share_junctions(points, normals, taken, fits, distance_m, cos_min, max_gap_m):
+    """Inliers and extents of a cluster's cylinders, with each point going to the surface nearest it.
+
+    Cylinders are taken out in turn, and each takes the points its surface explains with it, a
+    band wider than its inliers: where a branch meets its run, the band swallows the branch's
+    first centimetres (r + 1.5 band along its sides), so that the branch, measured on what was
+    left, came out 2-3 cm short of its length. Once every cylinder is known, each point that
+    some cylinder took (``taken``, indices) and that is an inlier of one or more of them
+    (distance and normal) goes to the one it fits best, and each cylinder's extent is that of its
+    points (one contiguous run along its axis). Points no cylinder took stay out: on a noisy
+    cloud they would stretch a cylinder along whatever surface its band grazes.
+    """
+    points, normals = points[taken], normals[taken]
+    c = np.array([f.center for f in fits])
+    a = np.array([f.axis for f in fits])
+    r = np.array([f.radius_m for f in fits])
+    v = points[:, None, :] - c[None]  # (N, K, 3), K <= max_cylinders
+    t = np.einsum("nkj,kj->nk", v, a)
+    radial = v - t[..., None] * a[None]
+    d = np.linalg.norm(radial, axis=2)
+    res = np.abs(d - r)
+    cos_radial = np.abs(np.einsum("nj,nkj->nk", normals, radial)) / np.maximum(d, 1e-12)
+    res = np.where((res < distance_m) & (cos_radial > cos_min), res, np.inf)
+    owner = np.argmin(res, axis=1)
+    owner[~np.isfinite(res[np.arange(len(points)), owner])] = -1
+    out = []
+    for k, f in enumerate(fits):
+        sel = np.flatnonzero(owner == k)
+        if len(sel) < len(f.inliers) // 2:  # the others took most of it: keep it as it was found
+            out.append(f)
+            continue
+        sel = sel[_largest_run(t[sel, k], max_gap_m)]
+        lo, hi = float(t[sel, k].min()), float(t[sel, k].max())
+        out.append(replace(f, center=f.center + a[k] * 0.5 * (lo + hi), length_m=hi - lo, inliers=taken[sel]))
+    return out
 
 
 def merge_collinear(
@@ -521,6 +606,7 @@ def merge_collinear(
     loss_scale_m: float,
     rays: np.ndarray | None = None,
     weights: np.ndarray | None = None,
+    point_spacing_m: float = 0.0,
 ) -> tuple[list[CylinderFit], list[list[int]]]:
     """Merge cylinders that are pieces of one (same radius, parallel, collinear, small gap between them).
 
@@ -538,7 +624,7 @@ def merge_collinear(
         for i in range(len(current)):
             for j in range(i + 1, len(current)):
                 if _collinear(current[i], current[j], angle_deg, radius_tol_m, offset_m, max_gap_m):
-                    current[i] = _refit(current[i], current[j], points, loss_scale_m, rays, weights)
+                    current[i] = _refit(current[i], current[j], points, loss_scale_m, rays, weights, point_spacing_m)
                     groups[i] = groups[i] + groups[j]
                     del current[j], groups[j]
                     merged_any = True
@@ -561,7 +647,7 @@ def _collinear(f, g, angle_deg, radius_tol_m, offset_m, max_gap_m) -> bool:
     return gap <= max_gap_m
 
 
-def _refit(f, g, points, loss_scale_m, rays, weights) -> CylinderFit:
+def _refit(f, g, points, loss_scale_m, rays, weights, spacing_m) -> CylinderFit:
     idx = np.union1d(f.inliers, g.inliers)
     w = len(f.inliers) / (len(f.inliers) + len(g.inliers))
     ga = g.axis if g.axis @ f.axis > 0 else -g.axis
@@ -576,4 +662,5 @@ def _refit(f, g, points, loss_scale_m, rays, weights) -> CylinderFit:
         a,
         w * f.radius_m + (1 - w) * g.radius_m,
         loss_scale_m,
+        spacing_m,
     )

@@ -275,7 +275,9 @@ def match_graph(
     n_t = len(template)
     if n_t == 0:
         return detections
-    need = min(cfg.min_matches, n_t)
+    # a multi-part template is never found from one matched node: one cylinder fixes neither the
+    # rotation about its axis nor the shift along it, and any pipe of that radius would match
+    need = 1 if n_t == 1 else max(2, min(cfg.min_matches, n_t))
     for _ in range(cfg.max_per_object):
         best = None
         starts = rng.permutation(n_t)

@@ -34,7 +34,8 @@ class Cylinder:
         object: id of the object it belongs to.
         center: (3,) on the axis, the middle of the inliers' extent along it.
         axis: (3,) unit direction.
-        radius_m, length_m: size; length is the inliers' extent along the axis.
+        radius_m, length_m: size; length is the inliers' extent along the axis plus one voxel
+            edge (each voxel centroid stands for the surface half a voxel either side of it).
         inliers: number of (voxel) points on it.
         arc_deg: how much of its circle the inliers cover.
         rms_m: RMS residual of its inliers.
@@ -309,6 +310,9 @@ def parse_scene(
     t = time.perf_counter()
     yc = cfg.cylinders
     distance = max(yc.distance_m, yc.noise_sigmas * noise)
+    # normals tell a branch's start from a surface's noisy fringe only while the noise is small
+    # against the inlier band (it is at its floor): noise-free templates, close views
+    low_noise = yc.noise_sigmas * noise <= yc.distance_m
     order = np.argsort(point_cluster, kind="stable")
     bounds = np.searchsorted(point_cluster[order], np.arange(-1, n_clusters + 1))
     fits, fit_cluster = [], []
@@ -334,6 +338,8 @@ def parse_scene(
             weights=counts[idx],
             refine_points=yc.refine_points,
             min_length_m=yc.min_length_m,
+            point_spacing_m=cfg.voxel.voxel_m,
+            low_noise=low_noise,
         )
         for f in sub:
             fits.append(replace(f, inliers=idx[f.inliers]))
@@ -348,6 +354,7 @@ def parse_scene(
         loss_scale_m=distance,
         rays=rays,
         weights=counts,
+        point_spacing_m=cfg.voxel.voxel_m,
     )
     # clusters joined by a merged cylinder are one object, and so are clusters whose cylinders
     # meet at a junction (the normal-angle condition cuts a T or an elbow where its parts meet)
@@ -381,7 +388,7 @@ def parse_scene(
                 f.center,
                 f.axis,
                 float(f.radius_m),
-                float(f.length_m),
+                float(f.length_m) + cfg.voxel.voxel_m,
                 len(f.inliers),
                 f.arc_deg,
                 f.rms_m,

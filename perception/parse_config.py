@@ -146,7 +146,9 @@ class MatchConfig(_Stage):
     min_completeness: float = Field(0.5, gt=0, le=1)
     """Share of template nodes matched for a detection."""
     min_matches: int = Field(2, ge=1)
-    """A pose needs two non-parallel primitives (fewer only for one-node templates)."""
+    """Matched nodes a detection needs (at most the template's nodes); never fewer than two for
+    a template of two or more nodes: a pose needs two non-parallel primitives (one suffices
+    only for a one-node template)."""
     max_per_object: int = Field(2, ge=1)
 
 

@@ -25,7 +25,7 @@ from perception.parse_config import MatchConfig, ParseConfig
 
 __all__ = ["Template", "default_cache_dir", "detect", "template_from_mesh", "template_from_model", "template_from_name"]
 
-_TEMPLATE_VERSION = "1"  # bump when the way templates are made changes (invalidates caches)
+_TEMPLATE_VERSION = "2"  # bump when the way templates are made changes (invalidates caches)
 
 
 @dataclass(frozen=True)
@@ -78,20 +78,26 @@ def template_from_model(
     Args:
         model: the object, in its own frame.
         views: noise-free views rendered around it (points on a sphere).
-        config: parse configuration (default: :class:`ParseConfig` with no plane removal).
+        config: parse configuration (default: :class:`ParseConfig` with no plane removal and no
+            noise-scaled thresholds).
         camera: intrinsics preset of the simulated camera.
         cache_dir: where templates are cached (None: :func:`default_cache_dir`; False: no cache).
         name: the template's name (default: the model's name).
 
     Raises:
-        TemplateError: when the rendered object yields no cylinder.
+        TemplateError: when the rendered object yields no cylinder, or when a cylinder part of
+            the model (``model.cylinders``; a mesh model has none to check) has no node: such a
+            template misses parts and would match objects it is not, e.g. a T's run alone
+            matches any straight pipe of its radius.
     """
     from perception.camera import Intrinsics
     from perception.depth import depth_to_cloud
     from perception.sim.render import DepthRenderer
     from perception.sim.scene import NamedMesh
 
-    cfg = config or ParseConfig(planes={"max_planes": 0})
+    # the views are noise-free: no noise-scaled thresholds (the noise estimate of a lone pipe, which
+    # has no flat surface, is its curvature: 4 mm on a 12 mm radius, and would widen every band)
+    cfg = config or ParseConfig(planes={"max_planes": 0}, normals={"noise_sigmas": 0}, cylinders={"noise_sigmas": 0})
     name = name or model.name
     verts = np.asarray(model.vertices, np.float64)
     tris = np.asarray(model.triangles, np.int32)
@@ -105,7 +111,7 @@ def template_from_model(
     if cache_dir is not False:
         cache_path = Path(cache_dir or default_cache_dir()) / f"{name}-{digest}.json"
         if cache_path.is_file():
-            return Template.from_dict(json.loads(cache_path.read_text()))
+            return _complete(Template.from_dict(json.loads(cache_path.read_text())), model)
     intr = Intrinsics.preset(camera)
     renderer = DepthRenderer([NamedMesh(name, 1, verts, tris)], intr, baseline_m=0.0)
     center = 0.5 * (verts.min(axis=0) + verts.max(axis=0))
@@ -123,12 +129,47 @@ def template_from_model(
 
     cyl = sorted(scene.cylinders, key=lambda c: -c.inliers)
     graph = build_graph([Node(i, c.radius_m, c.length_m, c.center, c.axis) for i, c in enumerate(cyl)])
-    template = Template(name, graph)
+    template = _complete(Template(name, graph), model)
     if cache_path is not None:
         cache_path.parent.mkdir(parents=True, exist_ok=True)
         tmp = cache_path.with_suffix(".tmp")
         tmp.write_text(json.dumps(template.to_dict()))
         tmp.replace(cache_path)
+    return template
+
+
+def _complete(template: Template, model) -> Template:
+    """``template`` if each cylinder part of ``model`` has a node; TemplateError otherwise.
+
+    A part has a node when one lies on its axis line (within its radius) with an axis within
+    5 degrees and a radius within 3 mm: the template is in the model's frame, so the parts say
+    where. A mesh model has no parts to check.
+    """
+    parts = tuple(getattr(model, "cylinders", ()) or ())
+    nodes = template.graph.nodes
+    if not parts:
+        return template
+
+    def has_node(part) -> bool:
+        a = np.asarray(part.axis, float)
+        for n in nodes:
+            off = np.asarray(n.center) - np.asarray(part.center)
+            if (
+                abs(float(np.dot(n.axis, a))) > np.cos(np.radians(5.0))
+                and abs(n.radius_m - part.radius_m) < 0.003
+                and np.linalg.norm(off - (off @ a) * a) < part.radius_m
+            ):
+                return True
+        return False
+
+    matched = sum(has_node(p) for p in parts)
+    if len(nodes) < len(parts) or matched < len(parts):
+        sizes = ", ".join(f"r={n.radius_m * 1e3:.1f} mm L={n.length_m * 1e3:.0f} mm" for n in nodes)
+        raise TemplateError(
+            f"template {template.name!r} of model {model.name!r} ({model.kind}) is incomplete: the model is made "
+            f"of {len(parts)} cylinders, the rendered views gave {len(nodes)} ({sizes}), {matched} of them on a "
+            f"part; a template needs a node per part"
+        )
     return template
 
 

@@ -102,6 +102,20 @@ def test_arc_coverage_of_a_single_view_is_about_half_the_circle():
     assert 150 <= arc <= 190
 
 
+def test_arc_of_a_thin_pipe_aligned_with_the_voxel_grid_is_whole():
+    # a 12 mm pipe along x, densely sampled, then voxelised at 4 mm: its voxel centroids lie on a
+    # few lines along the axis, up to ~20 degrees apart, with nothing in between
+    ang, x = np.meshgrid(np.linspace(0, 2 * np.pi, 720, endpoint=False), np.linspace(-0.08, 0.08, 200))
+    dense = np.column_stack([x.ravel(), 0.012 * np.cos(ang.ravel()), 0.012 * np.sin(ang.ravel())])
+    vox, _ = voxel_downsample(dense, 0.004)
+    axis, center = np.array([1.0, 0, 0]), np.zeros(3)
+    assert arc_coverage_deg(vox, center, axis, spacing_m=0.008) == 360.0
+    assert arc_coverage_deg(vox, center, axis) < 90.0  # a fixed 10-degree gap cuts it into slivers
+    # half of it is half a circle, whatever the spacing
+    half = vox[vox[:, 2] > 0.001]
+    assert 150.0 <= arc_coverage_deg(half, center, axis, spacing_m=0.008) <= 200.0
+
+
 def test_flat_patch_is_not_a_cylinder():
     rng = np.random.default_rng(4)
     xy = rng.uniform(-0.1, 0.1, (3000, 2))
