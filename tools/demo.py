@@ -94,8 +94,10 @@ def run(args: argparse.Namespace) -> int:
     # 2. the scene: a T partly hidden from the first view
     t0 = time.perf_counter()
     first = default_first_view(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
-    # a T thin enough for the Cyton's 30 mm gripper stroke
-    hidden = hidden_target_scene(args.seed, first.T_base_camera, HiddenTargetConfig(target_radius_m=0.012))
+    # a T thin enough for the Cyton's 30 mm gripper stroke, long enough to tell from a cross
+    hidden = hidden_target_scene(
+        args.seed, first.T_base_camera, HiddenTargetConfig(target_radius_m=0.012, target_length_m=0.16)
+    )
     scene = hidden.scene
     target = scene.objects[hidden.target_index]
     template = template_from_model(target.model, name="tee")

@@ -11,14 +11,38 @@ def _angle_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
 
 
+def _symmetries(model) -> list[np.ndarray]:
+    """Half turns about the model frame's axes that map its cylinders onto themselves (and identity)."""
+    out = [np.eye(4)]
+    for axis in np.eye(3):
+        S = np.eye(4)
+        S[:3, :3] = 2 * np.outer(axis, axis) - np.eye(3)  # rotation by pi about axis
+        ok = all(
+            any(
+                np.allclose(S[:3, :3] @ a.center, b.center, atol=1e-6)
+                and abs(abs(float(S[:3, :3] @ a.axis @ b.axis)) - 1) < 1e-6
+                and np.isclose(a.radius_m, b.radius_m)
+                and np.isclose(a.length_m, b.length_m)
+                for b in model.cylinders
+            )
+            for a in model.cylinders
+        )
+        if ok and model.cylinders:
+            out.append(S)
+    return out
+
+
 def detection_error(result, target) -> dict:
-    """The detected pose against the target's true pose (the closest of the template's symmetric poses)."""
+    """The detected pose against the target's true pose, up to the model's symmetries."""
     d = result.detection
     if d is None:
         return {"found": False}
-    T_true = target.T_base_object
     poses = [np.asarray(d.pose), *np.asarray(d.symmetric_poses).reshape(-1, 4, 4)]
-    errors = [(1e3 * np.linalg.norm(T[:3, 3] - T_true[:3, 3]), _angle_deg(T[:3, :3].T @ T_true[:3, :3])) for T in poses]
+    errors = [
+        (1e3 * np.linalg.norm(T[:3, 3] - T_true[:3, 3]), _angle_deg(T[:3, :3].T @ T_true[:3, :3]))
+        for T in poses
+        for T_true in (target.T_base_object @ S for S in _symmetries(target.model))
+    ]
     t_mm, r_deg = min(errors, key=lambda e: e[0] / 5 + e[1] / 3)
     return {
         "found": True,
