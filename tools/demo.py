@@ -53,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from perception.sim.scene import SceneConfig
     from perception.templates import template_from_model
     from planning.active import ActiveConfig, ActivePerception
+    from tools.bench import peak_rss_mb
     from tools.demo_report import detection_error, draw_demo, grasp_check
     from tools.rig import calibrate_on_board, free_reach, make_rig, workcell_of
     from tools.scan import ik_reach
@@ -157,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
     stages["grasp"] = grasp_check(rig, result, scene, hidden.target_index)
     report["pictures"] = draw_demo(out, result, scene, rig, template)
     report["wall_s"] = time.perf_counter() - t_start
+    report["peak_rss_mb"] = peak_rss_mb()
     (out / "report.json").write_text(json.dumps(report, indent=2, default=float) + "\n")
     d, g = stages["detect"], stages["grasp"]
     if d.get("found"):
