@@ -4,6 +4,7 @@ from planning.collision import CollisionChecker, CollisionConfig, HandChecker
 from planning.errors import (
     CartesianPathError,
     GoalInCollision,
+    GraspDoesNotFit,
     NoReachableGrasp,
     PlanningError,
     PlanningInputError,
@@ -28,6 +29,7 @@ __all__ = [
     "GoalInCollision",
     "Grasp",
     "GraspConfig",
+    "GraspDoesNotFit",
     "GraspPlan",
     "GraspPlanConfig",
     "HandChecker",

@@ -160,8 +160,21 @@ class CollisionChecker:
         attach_q: np.ndarray | None = None,
         attach_frame: str = "tcp",
         exact: tuple[str, ...] = (),
+        attached_rest_m: float = 0.0,
     ):
+        """See the class docstring.
+
+        Args:
+            attached: objects held by the hand (a grasped target), fixed to ``attach_frame``'s
+                joint at their pose at ``attach_q``.
+            attached_rest_m: the held objects are checked as if already this far above (base +z)
+                their pose at ``attach_q``: what they rest on (a pipe lying on the floor touches
+                it) does not hold them at the start of a lift; whatever lies on them still does.
+        """
         import pinocchio as pin
+
+        if not (np.isfinite(attached_rest_m) and 0.0 <= attached_rest_m <= 0.05):
+            raise PlanningInputError(f"attached_rest_m must be in [0, 0.05] m, got {attached_rest_m}")
 
         self._pin = pin
         if robot.model.nq != robot.model.nv:
@@ -209,7 +222,8 @@ class CollisionChecker:
             else:
                 others += list(range(n_arm, len(gm.geometryObjects)))
             for ob in attached:
-                T = oMi.actInv(pin.SE3(ob.T_base_obstacle[:3, :3].copy(), ob.T_base_obstacle[:3, 3].copy()))
+                p = ob.T_base_obstacle[:3, 3] + np.array([0.0, 0.0, attached_rest_m])
+                T = oMi.actInv(pin.SE3(ob.T_base_obstacle[:3, :3].copy(), p))
                 k = gm.addGeometryObject(pin.GeometryObject(f"attached/{ob.name}", joint, T, _coal_shape(ob)))
                 for i in others:  # the hand holding it shares its joint and is skipped
                     gm.addCollisionPair(pin.CollisionPair(int(i), int(k)))
@@ -340,14 +354,33 @@ class HandChecker:
                 gm.addCollisionPair(pin.CollisionPair(i, k))
         self.n_hand = n_hand
         self._model, self._gm = hand, gm
+        self._data = self._gd = None  # for colliding_pairs, built on first use
         self._pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(hand, gm, 1)
+
+    def _q(self, T: np.ndarray) -> np.ndarray:
+        q = np.empty((7, len(T)), order="F")
+        q[:3] = T[:, :3, 3].T
+        q[3:] = self._rotation.from_matrix(T[:, :3, :3]).as_quat().T  # x, y, z, w: Pinocchio's order
+        return q
 
     def free(self, T_base_tcp: np.ndarray) -> np.ndarray:
         """(K,) True where the hand at tcp pose T (K, 4, 4) touches nothing of the world."""
         T = np.asarray(T_base_tcp, dtype=float).reshape(-1, 4, 4)
         if not self._gm.collisionPairs or not len(T):
             return np.ones(len(T), dtype=bool)
-        q = np.empty((7, len(T)), order="F")
-        q[:3] = T[:, :3, 3].T
-        q[3:] = self._rotation.from_matrix(T[:, :3, :3]).as_quat().T  # x, y, z, w: Pinocchio's order
-        return ~np.asarray(self._pin.computeCollisionsInParallel(1, self._pool, q, True, False), dtype=bool)
+        return ~np.asarray(self._pin.computeCollisionsInParallel(1, self._pool, self._q(T), True, False), dtype=bool)
+
+    def colliding_pairs(self, T_base_tcp: np.ndarray) -> list[tuple[str, str]]:
+        """(hand geometry, world obstacle) names in contact at one tcp pose (for error messages)."""
+        pin = self._pin
+        q = self._q(np.asarray(T_base_tcp, dtype=float).reshape(1, 4, 4))[:, 0]
+        if self._data is None:
+            self._data, self._gd = self._model.createData(), pin.GeometryData(self._gm)
+        gd = self._gd
+        pin.computeCollisions(self._model, self._data, self._gm, gd, q, False)
+        objs = self._gm.geometryObjects
+        return [
+            (objs[cp.first].name, objs[cp.second].name.removeprefix("world/"))
+            for cp, r in zip(self._gm.collisionPairs, gd.collisionResults, strict=True)
+            if r.isCollision()
+        ]

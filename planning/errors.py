@@ -74,6 +74,11 @@ class NoReachableGrasp(PlanningError):
     """No grasp candidate of the target has a collision-free IK solution for its pre-grasp and grasp."""
 
 
+class GraspDoesNotFit(NoReachableGrasp):
+    """No cylinder of the target is thin enough for the open gripper to straddle (denser sampling
+    cannot help)."""
+
+
 class CartesianPathError(PlanningError):
     """A straight tcp line (approach or retreat) could not be followed by IK without collision."""
 

@@ -23,13 +23,21 @@ from planning.cartesian import cartesian_line
 from planning.collision import CollisionChecker, CollisionConfig, HandChecker
 from planning.errors import (
     CartesianPathError,
+    GraspDoesNotFit,
     NoReachableGrasp,
     PlanningError,
     PlanningTimeout,
     StartInCollision,
     TrajectoryCheckError,
 )
-from planning.grasps import Grasp, GraspConfig, grasp_candidates, gripper_geometry
+from planning.grasps import (
+    Grasp,
+    GraspConfig,
+    fits_gripper,
+    grasp_candidates,
+    gripper_geometry,
+    max_graspable_radius,
+)
 from planning.ik_batch import BatchIK
 from planning.motion import EdgeResolution, MotionConfig, MotionPlanner
 from planning.timing import TimingConfig, time_path
@@ -56,6 +64,9 @@ class GraspPlanConfig(BaseModel):
         lift_m: height of the straight lift (base +z) after the grasp.
         min_lift_m: a lift that the arm cannot follow to ``lift_m`` stops where it can, if that
             is at least this high.
+        rest_contact_m: how deep the target may start in what it rests on: the held target is
+            checked as if lifted this far already, so the floor or the pipe under it does not
+            hold it (a pipe lying on the floor touches it), while a pipe lying on it still does.
         approach_speed_scale: fraction of the limits used on the straight approach and the lift.
         check_step_m: largest travel of any arm point between two states of the dense re-check.
         refine_attempts: re-plans with a halved edge resolution when the re-check fails.
@@ -80,6 +91,7 @@ class GraspPlanConfig(BaseModel):
     max_motion_attempts: int = Field(3, ge=1)
     lift_m: float = Field(0.08, ge=0, le=1.0)
     min_lift_m: float = Field(0.04, ge=0, le=1.0)
+    rest_contact_m: float = Field(0.002, ge=0, le=0.01)
     approach_speed_scale: float = Field(0.3, gt=0, le=1)
     check_step_m: float = Field(0.01, gt=0, le=0.05)
     refine_attempts: int = Field(2, ge=0)
@@ -206,9 +218,13 @@ def _batch_ik(robot, frame: str) -> BatchIK:
     return _IK[key]
 
 
-def _hand_free(robot, world: World, candidates: list[Grasp], cfg: GraspPlanConfig) -> list[Grasp]:
+def _hand_free(
+    robot, world: World, candidates: list[Grasp], cfg: GraspPlanConfig
+) -> tuple[list[Grasp], Mapping[str, int]]:
+    """The candidates whose hand is free at the grasp and along the approach, and, when none is,
+    what the hand hits: obstacle name (hand geometry) -> candidates blocked by it (a sample)."""
     if not candidates:
-        return candidates
+        return candidates, {}
     hand = HandChecker(
         robot,
         world,
@@ -217,13 +233,25 @@ def _hand_free(robot, world: World, candidates: list[Grasp], cfg: GraspPlanConfi
         exact=tuple(o.name for o in world.target_parts(candidates[0].target)),
     )
     n = max(1, int(np.ceil(cfg.grasps.pregrasp_m / cfg.check_step_m)))
-    a = np.linspace(0.0, 1.0, n + 1)
+    a = np.linspace(0.0, 1.0, n + 1)[:-1]  # the approach's states before the grasp (a = 1)
     G = np.array([g.T_base_grasp for g in candidates])
     Pre = np.array([g.T_base_pregrasp for g in candidates])
-    T = np.repeat(G, n + 1, axis=0)  # (K * (n + 1), 4, 4): the approach of each candidate
-    T[:, :3, 3] = (a[None, :, None] * G[:, None, :3, 3] + (1 - a)[None, :, None] * Pre[:, None, :3, 3]).reshape(-1, 3)
-    free = hand.free(T).reshape(len(G), n + 1).all(axis=1)
-    return [g for g, ok in zip(candidates, free, strict=True) if ok]
+    # The grasp poses first (most blocked candidates are blocked there), then the approach of the rest.
+    at_grasp = hand.free(G)
+    k_free = np.flatnonzero(at_grasp)
+    T = np.repeat(G, len(a), axis=0).reshape(len(G), len(a), 4, 4)
+    T[:, :, :3, 3] = a[None, :, None] * G[:, None, :3, 3] + (1 - a)[None, :, None] * Pre[:, None, :3, 3]
+    approach = np.ones((len(G), len(a)), dtype=bool)
+    approach[k_free] = hand.free(T[k_free].reshape(-1, 4, 4)).reshape(len(k_free), len(a))
+    free = at_grasp & approach.all(axis=1)
+    blockers: dict[str, int] = {}
+    if not free.any():  # only on failure: what blocks the best-scored ones (at the grasp, else first)
+        for k in range(min(len(G), 20)):
+            Tk = G[k] if not at_grasp[k] else T[k, int(np.argmin(approach[k]))]
+            for ob, geom in sorted({(o, h.removesuffix("_0")) for h, o in hand.colliding_pairs(Tk)}):
+                key = f"{ob} ({geom})"
+                blockers[key] = blockers.get(key, 0) + 1
+    return [g for g, ok in zip(candidates, free, strict=True) if ok], blockers
 
 
 def _diverse(candidates: list[Grasp], n: int) -> list[Grasp]:
@@ -261,6 +289,26 @@ def _solve_candidates(ik: BatchIK, library: IKSeedLibrary, candidates, q_start, 
     Q = res.q.reshape(len(T), per, -1)
     ok = res.success.reshape(len(T), per)
     return [Q[k][ok[k]] for k in range(len(T))]
+
+
+def _no_candidates(world: World, tid: str, gripper, grasps: GraspConfig) -> NoReachableGrasp:
+    """Why ``grasp_candidates`` gave nothing: too thick for the gripper, or too short once the
+    free ends and junctions are kept clear of the fingers."""
+    parts = [p for p in world.target_parts(tid) if p.kind == "cylinder"]
+    widest = max_graspable_radius(gripper, grasps)
+    radii = sorted({round(p.size_m[0], 4) for p in parts})
+    fits = [p for p in parts if fits_gripper(p.size_m[0], gripper, grasps)]
+    if not fits:
+        return GraspDoesNotFit(
+            f"no cylinder of {tid!r} fits the gripper: radii {radii} m, the open gripper grasps radii "
+            f"up to {widest:.4f} m ({grasps.clearance_m:.4f} m clearance each side)"
+        )
+    lengths = sorted({round(p.size_m[1], 4) for p in fits})
+    return NoReachableGrasp(
+        f"no grasp point on {tid!r}: its cylinders that fit the gripper (lengths {lengths} m) have no "
+        f"point with the fingers ({gripper.finger_width_m:.4f} m wide) {grasps.end_margin_m:.4f} m clear of "
+        f"their free ends and of the object's other cylinders at step {grasps.step_along_m:.4f} m"
+    )
 
 
 def _concat(a, b):
@@ -303,8 +351,10 @@ def plan_grasp(
     world_s = time.perf_counter() - t0
     try:
         return _plan(robot, world, tid, cfg, q_start, checker, t0, world_s)
-    except NoReachableGrasp as e:
-        if not cfg.fallback or "fits the gripper" in str(e):
+    except GraspDoesNotFit:
+        raise
+    except NoReachableGrasp:
+        if not cfg.fallback:
             raise
     return _plan(robot, world, tid, cfg.wider(), q_start, checker, t0, world_s, fallback=True)
 
@@ -329,22 +379,20 @@ def _plan(
     candidates = grasp_candidates(world, tid, gripper, cfg.grasps)
     timings["grasps_s"] = time.perf_counter() - t
     if not candidates:
-        radii = sorted({round(p.size_m[0], 4) for p in world.target_parts(tid) if p.kind == "cylinder"})
-        raise NoReachableGrasp(
-            f"no grasp of {tid!r} fits the gripper: cylinder radii {radii} m, the open gripper "
-            f"straddles at most {gripper.max_radius_m - cfg.grasps.clearance_m:.4f} m with clearance"
-        )
+        raise _no_candidates(world, tid, gripper, cfg.grasps)
 
     # Reachability first (cheap, vectorised): grasps beyond the arm's reach are skipped.
     resolution = EdgeResolution(robot, cfg.check_step_m, 0.05, cfg.tcp_frame, margin_m=0.1)
     shoulder, reach = _shoulder_reach(robot, resolution)
     P = np.array([g.T_base_grasp[:3, 3] for g in candidates])
+    n_sampled = len(candidates)
     candidates = [g for g, ok in zip(candidates, np.linalg.norm(P - shoulder, axis=1) <= reach, strict=True) if ok]
     # The hand alone (gripper, fingers, camera: rigid with the tcp) must be free at the grasp and
     # along its straight approach: checked for every candidate at once, before any IK.
-    n_all = len(candidates)
+    n_reach = len(candidates)
     t = time.perf_counter()
-    candidates = _hand_free(robot, world, candidates, cfg)
+    candidates, blockers = _hand_free(robot, world, candidates, cfg)
+    n_hand = len(candidates)
     timings["hand_s"] = time.perf_counter() - t
     candidates = _diverse(candidates, cfg.max_candidates)
 
@@ -359,7 +407,9 @@ def _plan(
     solutions = _solve_candidates(ik, library, candidates, q_start, cfg.ik_seeds, n_random, rng)
     stats: dict[str, object] = {
         "fallback": fallback,
-        "reachable_candidates": n_all,
+        "grasp_candidates": n_sampled,
+        "reachable_candidates": n_reach,
+        "hand_free_candidates": n_hand,
         "candidates": len(candidates),
         "ik_solved": 0,
         "grasp_in_collision": 0,
@@ -419,7 +469,13 @@ def _plan(
                 min_distance_m=cfg.min_lift_m,
             )
             lift_checker = CollisionChecker(
-                robot, lift_world, cfg.collision, attached=target_parts, attach_q=q_grasp, attach_frame=cfg.tcp_frame
+                robot,
+                lift_world,
+                cfg.collision,
+                attached=target_parts,
+                attach_q=q_grasp,
+                attach_frame=cfg.tcp_frame,
+                attached_rest_m=cfg.rest_contact_m,
             )
             if not lift_checker.valid(resolution.densify(lift)).all():
                 raise CartesianPathError("the lift collides")
@@ -488,8 +544,13 @@ def _plan(
             break
     if isinstance(last_error, PlanningTimeout | TrajectoryCheckError):
         raise last_error
+    hits = sorted(blockers.items(), key=lambda kv: (-kv[1], kv[0]))[:4]
+    blocked = ""
+    if hits:
+        blocked = f" (the hand hits, over the {min(n_reach, 20)} best: " + ", ".join(f"{k} {v}" for k, v in hits) + ")"
     raise NoReachableGrasp(
-        f"no reachable grasp of {tid!r}: {stats['candidates']} candidates tried, {stats['ik_solved']} with IK, "
-        f"{stats['grasp_in_collision']} of those in collision, {stats['approach_failed']} without a free "
-        f"straight approach, {stats['lift_failed']} without a free lift"
+        f"no reachable grasp of {tid!r}: {n_sampled} candidates, {n_reach} within the arm's reach, {n_hand} with "
+        f"the hand free along the approach{blocked}; {stats['candidates']} tried with IK, {stats['ik_solved']} "
+        f"solved, {stats['grasp_in_collision']} of those with the arm in collision, {stats['approach_failed']} "
+        f"without a free straight approach, {stats['lift_failed']} without a free lift"
     )

@@ -27,7 +27,8 @@ class GraspConfig(BaseModel):
         step_along_m: spacing of grasp points along the axis.
         clearance_m: free space wanted between each finger pad (open) and the surface, and
             between the palm and the surface.
-        end_margin_m: extra distance kept from a free end (beyond half the finger width).
+        end_margin_m: extra distance kept from a free end (beyond half the finger width), and
+            between the surface under the pads and the object's other cylinders (junctions).
         pregrasp_m: distance of the pre-grasp pose back along the approach.
         n_depth: grasp depths sampled, from the deepest (palm ``clearance_m`` off the surface) to
             the shallowest (fingertips ``min_overlap`` radii past the axis): a shallow grasp keeps
@@ -127,10 +128,39 @@ class Grasp:
         return self.T_base_grasp[:3, 2].copy()
 
 
-def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    ab = b - a
-    t = np.clip(((points - a) @ ab) / max(float(ab @ ab), 1e-18), 0.0, 1.0)
-    return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
+def _depth_range(radius_m: float, gripper: GripperGeometry, cfg: GraspConfig) -> tuple[float, float]:
+    """Depths (axis at tcp + depth * z) from the palm ``clearance_m`` off the surface to the tips
+    ``min_overlap`` radii past the axis."""
+    deepest = max(0.0, radius_m + cfg.clearance_m + gripper.palm_z_m)
+    return deepest, gripper.tip_z_m - cfg.min_overlap * radius_m
+
+
+def max_graspable_radius(gripper: GripperGeometry, config: GraspConfig | None = None) -> float:
+    """The largest cylinder radius the open gripper straddles with ``clearance_m`` to spare on
+    each side and whose axis its fingers reach ``min_overlap`` radii past, palm clear."""
+    cfg = config or GraspConfig()
+    stroke = gripper.opening_m / 2 - cfg.clearance_m
+    # Depth range non-empty: max(0, r + clearance + palm_z) <= tip_z - min_overlap * r.
+    reach = (gripper.tip_z_m - gripper.palm_z_m - cfg.clearance_m) / (1 + cfg.min_overlap)
+    if reach + cfg.clearance_m + gripper.palm_z_m < 0:  # the palm is never the limit below it
+        reach = gripper.tip_z_m / cfg.min_overlap if cfg.min_overlap > 0 else np.inf
+    return float(min(stroke, reach))
+
+
+def fits_gripper(radius_m: float, gripper: GripperGeometry, config: GraspConfig | None = None) -> bool:
+    """Whether a cylinder of ``radius_m`` is within :func:`max_graspable_radius`."""
+    return radius_m <= max_graspable_radius(gripper, config) + 1e-12
+
+
+def _pad_ring(T_base_part: np.ndarray, s: np.ndarray, radius_m: float, width_m: float, n: int = 24) -> np.ndarray:
+    """Points (A, 3 n, 3) on a cylinder's surface under the pads of grasps centred at axial
+    positions ``s`` (A,): three rings (the pads' two edges and their middle) of ``n`` points."""
+    u, v, axis, c = (T_base_part[:3, k] for k in range(4))
+    ang = np.arange(n) * 2 * np.pi / n
+    around = radius_m * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)  # (n, 3)
+    along = s[:, None] + np.array([-width_m / 2, 0.0, width_m / 2])[None, :]  # (A, 3)
+    pts = c + along[:, :, None, None] * axis + around[None, None]  # (A, 3, n, 3)
+    return pts.reshape(len(s), -1, 3)
 
 
 def point_obstacle_distance(points: np.ndarray, ob: Obstacle) -> np.ndarray:
@@ -165,13 +195,9 @@ def grasp_candidates(
         if part.kind != "cylinder":
             continue
         r, length = part.size_m
-        if r + cfg.clearance_m > gripper.opening_m / 2:
+        if not fits_gripper(r, gripper, cfg):
             continue
-        # Depth (axis at tcp + depth * z): the palm clear of the surface, the tips past the axis.
-        deepest = max(0.0, r + cfg.clearance_m + gripper.palm_z_m)
-        shallowest = gripper.tip_z_m - cfg.min_overlap * r
-        if deepest > shallowest:
-            continue
+        deepest, shallowest = _depth_range(r, gripper, cfg)
         depths = np.linspace(deepest, shallowest, cfg.n_depth) if cfg.n_depth > 1 else np.array([deepest])
         half = length / 2 - gripper.finger_width_m / 2 - cfg.end_margin_m
         if half < 0:
@@ -181,20 +207,27 @@ def grasp_candidates(
         T = part.T_base_obstacle
         axis, c = T[:3, 2], T[:3, 3]
         centres = c + s[:, None] * axis  # (A, 3)
-        # Junctions: keep points whose finger span stays off the object's other cylinders.
+        # Junctions: the pipe's surface under the pads (the finger width along the axis, all the
+        # way round) must be real surface, ``end_margin_m`` off the object's other cylinders. (The
+        # fingers and the hand themselves are checked against those cylinders exactly, later.)
         keep = np.ones(len(centres), dtype=bool)
-        for o in parts:
-            if o is part:
-                continue
-            a = o.center - o.axis * o.size_m[1] / 2
-            b = o.center + o.axis * o.size_m[1] / 2
-            keep &= _segment_distance(centres, a, b) > o.size_m[0] + gripper.finger_width_m / 2 + cfg.end_margin_m + r
+        others_of_object = [o for o in parts if o is not part]
+        if others_of_object:
+            ring = _pad_ring(T, s, r, gripper.finger_width_m)  # (A, 3 * 24, 3)
+            flat = ring.reshape(-1, 3)
+            for o in others_of_object:
+                d = point_obstacle_distance(flat, o).reshape(ring.shape[:2])
+                keep &= d.min(axis=1) > cfg.end_margin_m
         centres = centres[keep]
         if not len(centres):
             continue
-        u, v = T[:3, 0], T[:3, 1]
+        # Approaches toward the axis, the first straight down as far as the axis allows (so that
+        # the approach from above is always sampled, whatever the pipe's tilt).
+        down = np.array([0.0, 0.0, -1.0]) - axis * -axis[2]
+        u = down / np.linalg.norm(down) if np.linalg.norm(down) > 1e-6 else T[:3, 0]
+        v = np.cross(axis, u)
         ang = np.arange(cfg.n_around) * 2 * np.pi / cfg.n_around
-        dirs = -(np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)  # approach: toward the axis
+        dirs = np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v
         down = -dirs[:, 2]
         dirs = dirs[np.arccos(np.clip(down, -1, 1)) <= cfg.max_from_vertical_rad]
         if not len(dirs):

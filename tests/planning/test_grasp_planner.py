@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from planning.collision import CollisionChecker
-from planning.errors import NoReachableGrasp, StartInCollision, TrajectoryCheckError
-from planning.grasp_planner import dense_check, plan_grasp
+from planning.errors import GraspDoesNotFit, NoReachableGrasp, StartInCollision, TrajectoryCheckError
+from planning.grasp_planner import GraspPlanConfig, dense_check, plan_grasp
 from planning.motion import EdgeResolution
-from planning.world import box
+from planning.world import Obstacle, World, bin_obstacles, box, pose_from_axis
 from tests.planning.conftest import pipe_on_table
 
 
@@ -88,7 +88,7 @@ def test_execution_on_the_simulated_arm(cyton, pick):
 
 
 def test_typed_errors(cyton, table_world):
-    with pytest.raises(NoReachableGrasp, match="fits the gripper"):
+    with pytest.raises(GraspDoesNotFit, match=r"radii \[0.02\] m, the open gripper grasps radii up to 0.0130 m"):
         plan_grasp(cyton, pipe_on_table(radius_m=0.02), "pipe")
     with pytest.raises(NoReachableGrasp):
         plan_grasp(cyton, pipe_on_table(x_m=1.5), "pipe")  # beyond the arm's reach
@@ -96,3 +96,72 @@ def test_typed_errors(cyton, table_world):
     blocked = table_world.with_obstacles([box("block", (0.05, 0.05, 0.05), cyton.fk(q, "tcp")[:3, 3])])
     with pytest.raises(StartInCollision):
         plan_grasp(cyton, blocked, "pipe", q_start=q)
+
+
+# The demo's bin: floor 22.5 cm below the Cyton's base, on a table 1 cm lower.
+_BOX_FLOOR_Z = -0.225
+
+
+def _pipe_in_box(parts: list[tuple[float, tuple, tuple]], name: str = "tee") -> World:
+    """Cylinders (length_m, centre, axis) of radius 12 mm lying on the box floor, and the box."""
+    r = 0.012
+    T_box = np.eye(4)
+    T_box[:3, 3] = (0.30, 0.0, _BOX_FLOOR_Z)
+    obstacles = [
+        Obstacle(f"{name}/{k}", "cylinder", (r, length), pose_from_axis((x, y, _BOX_FLOOR_Z + r), axis), name, "pipe")
+        for k, (length, (x, y), axis) in enumerate(parts)
+    ]
+    obstacles += bin_obstacles(T_box, (0.36, 0.28, 0.12), 0.01, 0.01)
+    obstacles.append(box("table", (1.2, 1.0, 0.04), (0.3, 0.0, _BOX_FLOOR_Z - 0.01 - 0.02), role="table"))
+    return World(tuple(obstacles), {name: name})
+
+
+@pytest.mark.parametrize(
+    "parts",
+    [
+        [(0.12, (0.28, 0.0), (1.0, 0.0, 0.0))],  # a straight pipe along the box
+        # The demo's shortest T: run 8 cm, branch 4 cm from the run's axis (grasps fit between
+        # the junction and the run's ends only).
+        [(0.08, (0.28, 0.0), (1.0, 0.0, 0.0)), (0.04, (0.28, 0.02), (0.0, 1.0, 0.0))],
+    ],
+    ids=["straight", "short_tee"],
+)
+def test_pipe_on_the_box_floor_is_grasped_from_above(cyton, parts):
+    world = _pipe_in_box(parts)
+    plan = plan_grasp(cyton, world, "tee")
+    assert plan.grasp.approach[2] < -0.95  # from above: nothing else fits between pipe and floor
+    # The fingertips straddle the pipe without reaching the floor (1 mm: their corners' FK).
+    tips = cyton.fk(plan.q_grasp, "fingertip")[2, 3]
+    assert tips > _BOX_FLOOR_Z + 1e-3
+    # Re-checked against the padded world the planner used, and the real one at half its step.
+    padded = CollisionChecker(cyton, world, GraspPlanConfig().collision, exact=("tee/0", "tee/1")[: len(parts)])
+    for checker, res in ((padded, EdgeResolution(cyton, 0.01, 0.05)), (CollisionChecker(cyton, world), None)):
+        res = res or EdgeResolution(cyton, 0.005, 0.02)
+        dense_check(checker, res, plan.approach)
+    lift = CollisionChecker(
+        cyton,
+        world.without(o.name for o in world.target_parts("tee")),
+        GraspPlanConfig().collision,
+        attached=world.target_parts("tee"),
+        attach_q=plan.q_grasp,
+        attached_rest_m=GraspPlanConfig().rest_contact_m,
+    )
+    dense_check(lift, EdgeResolution(cyton, 0.01, 0.05), plan.retreat)
+
+
+def test_a_pipe_too_short_to_grasp_is_not_called_too_thick(cyton):
+    # 12 mm radius fits the 30 mm opening; 2 cm of length leaves no room for the 14 mm fingers.
+    world = _pipe_in_box([(0.02, (0.28, 0.0), (1.0, 0.0, 0.0))])
+    with pytest.raises(NoReachableGrasp, match="no grasp point") as e:
+        plan_grasp(cyton, world, "tee")
+    assert not isinstance(e.value, GraspDoesNotFit)
+
+
+def test_a_pipe_lying_on_the_target_blocks_the_lift(cyton):
+    # The target rests on the floor (touching it: that does not hold it) and another pipe rests
+    # across its far end: the hand fits at the near end, but lifting would carry the other pipe.
+    world = _pipe_in_box([(0.16, (0.26, 0.0), (1.0, 0.0, 0.0))])
+    on_top = pose_from_axis((0.32, 0.0, _BOX_FLOOR_Z + 0.036), (0.0, 1.0, 0.0))
+    world = world.with_obstacles([Obstacle("other/0", "cylinder", (0.012, 0.1), on_top, role="pipe")])
+    with pytest.raises(NoReachableGrasp, match=r"[1-9]\d* without a free lift"):
+        plan_grasp(cyton, world, "tee")

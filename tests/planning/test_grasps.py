@@ -58,3 +58,27 @@ def test_junctions_are_avoided(cyton):
     assert cands
     along = np.array([(k.T_base_grasp[:3, 3] - run.center) @ run.axis for k in cands])
     assert np.min(np.abs(along)) > r + g.finger_width_m / 2
+
+
+def test_a_short_tee_keeps_grasps_between_junction_and_ends(cyton):
+    # The demo's shortest T (radius 12 mm, run 8 cm, branch 4 cm from the run's axis): the pads
+    # fit between the junction and the run's ends, end_margin_m off the branch.
+    r, cfg = 0.012, GraspConfig()
+    run = Obstacle("t/0", "cylinder", (r, 0.08), pose_from_axis((0.3, 0, 0), (1, 0, 0)), target="t")
+    branch = Obstacle("t/1", "cylinder", (r, 0.04), pose_from_axis((0.3, 0.02, 0), (0, 1, 0)), target="t")
+    g = gripper_geometry(cyton)
+    cands = [k for k in grasp_candidates(World((run, branch)), "t", g, cfg) if k.part == "t/0"]
+    assert cands
+    along = np.array([(k.T_base_grasp[:3, 3] + k.depth_m * k.approach - run.center) @ run.axis for k in cands])
+    # The branch's surface reaches r along the run's axis: the pads' edge stays end_margin_m off it.
+    assert np.min(np.abs(along)) - g.finger_width_m / 2 - r >= cfg.end_margin_m - 1e-9
+    assert np.max(np.abs(along)) <= 0.04 - g.finger_width_m / 2 - cfg.end_margin_m + 1e-9
+
+
+def test_a_tilted_pipe_is_approached_straight_from_above(cyton):
+    # An axis tilted 30 degrees up: the most vertical approach perpendicular to it is sampled.
+    axis = np.array([np.cos(np.pi / 6), 0.0, np.sin(np.pi / 6)])
+    pipe = Obstacle("p/0", "cylinder", (0.01, 0.16), pose_from_axis((0.3, 0, 0), axis), target="p")
+    cands = grasp_candidates(World((pipe,)), "p", gripper_geometry(cyton))
+    best = -min(k.approach[2] for k in cands)
+    assert best > np.cos(np.pi / 6) - 1e-9  # the down direction's component perpendicular to the axis
