@@ -47,6 +47,9 @@ class ActiveConfig(BaseModel):
     circle_elevation_deg: float = 50.0
     circle_distance_m: float = 0.45
     ik_restarts: int = Field(2, ge=0, description="IK restarts per candidate view")
+    match_radius_tol_m: float = Field(
+        0.003, gt=0, description="template and scene cylinders match within this radius (measured to ~1 mm)"
+    )
     part_radius_tol_m: float = Field(
         0.004, gt=0, description="a seen cylinder this close to a template radius may be part of the target"
     )
@@ -234,6 +237,7 @@ class ActivePerception:
     def _look(self, score: ViewScore | None) -> dict:
         from perception.depth import depth_to_cloud
         from perception.parse import parse_scene
+        from perception.parse_config import MatchConfig
         from perception.templates import detect
 
         times: dict[str, float] = {}
@@ -258,7 +262,7 @@ class ActivePerception:
         self._last_scene = scene
         times["parse"] = self._timed("parse", t0)
         t0 = time.perf_counter()
-        detections = detect(self.template, scene, seed=self.cfg.seed)
+        detections = detect(self.template, scene, MatchConfig(radius_tol_m=self.cfg.match_radius_tol_m), self.cfg.seed)
         scene = scene.with_detections(detections, time.perf_counter() - t0)
         times["detect"] = self._timed("detect", t0)
         best = max(detections, key=lambda d: (d.completeness, d.score), default=None)
@@ -461,7 +465,7 @@ class ActivePerception:
         self.arm.execute(plan.retreat)
         self._timed("grasp_execute", t0)
         self.progress(
-            f"picked object {result.detection.object}: grasp planned in {plan.timings_s.get('total', 0):.2f} s"
+            f"picked object {result.detection.object}: grasp planned in {plan.timings_s.get('total_s', 0):.2f} s"
         )
         return replace(result, grasp=plan, timings_s=dict(self._timings))
 

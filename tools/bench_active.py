@@ -25,13 +25,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal", type=float, default=0.9, help="completeness that ends a run")
 
 
-def _run_one(seed: int, strategy: str, budget: int, goal: float, first, hidden, template) -> dict:
+def _run_one(robot, seed: int, strategy: str, budget: int, goal: float, first, hidden, template) -> dict:
     from perception.sim.noise import NoiseConfig
     from planning.active import ActiveConfig, ActivePerception
     from tools.rig import make_rig, workcell_of
     from tools.scan import perturbed_pose
 
-    rig = make_rig(seed, q0=first.q)
+    rig = make_rig(seed, q0=first.q, robot=robot)
     X = perturbed_pose(rig.X_true, 0.0006, math.radians(0.2), np.random.default_rng([seed, 5]))
     scene = hidden.scene
     camera = rig.camera(scene.meshes(), noise=NoiseConfig(model="blensor", sigma_px=0.1))
@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> dict:
         for strategy in args.strategies:
             runs.append(
                 {
-                    **_run_one(seed, strategy, args.budget, args.goal, first, hidden, template),
+                    **_run_one(robot, seed, strategy, args.budget, args.goal, first, hidden, template),
                     "visible_from_first_view": hidden.visible_fraction,
                 }
             )

@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     from planning.active import ActiveConfig, ActivePerception
     from tools.bench import peak_rss_mb
     from tools.demo_report import detection_error, draw_demo, grasp_check
-    from tools.rig import calibrate_on_board, free_reach, make_rig, workcell_of
+    from tools.rig import calibrate_on_board, can_pick, free_reach, make_rig, workcell_of
     from tools.scan import ik_reach
 
     t_start = time.perf_counter()
@@ -95,9 +95,13 @@ def run(args: argparse.Namespace) -> int:
     # 2. the scene: a T partly hidden from the first view
     t0 = time.perf_counter()
     first = default_first_view(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
-    # a T thin enough for the Cyton's 30 mm gripper stroke, long enough to tell from a cross
+    # a T thin enough for the Cyton's 30 mm gripper stroke, long enough to tell from a cross, and
+    # not pinned under other pipes or against a wall (the truth is checked for a possible pick)
     hidden = hidden_target_scene(
-        args.seed, first.T_base_camera, HiddenTargetConfig(target_radius_m=0.012, target_length_m=0.16)
+        args.seed,
+        first.T_base_camera,
+        HiddenTargetConfig(target_radius_m=0.012, target_length_m=0.16, max_tries=300),
+        accept=can_pick(robot, first.q),
     )
     scene = hidden.scene
     target = scene.objects[hidden.target_index]
@@ -106,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
         "objects": [o.model.kind for o in scene.objects],
         "target_index": hidden.target_index,
         "target_visible_from_first_view": hidden.visible_fraction,
+        "scene_seed": hidden.scene_seed,
+        "scenes_tried": hidden.tries,
         "time_s": time.perf_counter() - t0,
     }
     stage(

@@ -65,13 +65,17 @@ def make_rig(
     joint_offset_sigma_rad: float = 0.1 * DEG,
     hand_eye_error: tuple[float, float] = (0.005, 2.0 * DEG),
     q0: np.ndarray | None = None,
+    robot=None,
 ) -> SimRig:
-    """A Cyton rig whose joints and hand-eye are off by the given errors (drawn from ``seed``)."""
+    """A Cyton rig whose joints and hand-eye are off by the given errors (drawn from ``seed``).
+
+    Pass ``robot`` to share one model across rigs (planners cache per model).
+    """
     from robot import SimulatedArm, load_robot
     from tools.scan import perturbed_pose
 
     rng = np.random.default_rng([seed, 7])
-    robot = load_robot("cyton")
+    robot = robot or load_robot("cyton")
     offsets = rng.normal(0.0, joint_offset_sigma_rad, robot.nq)
     arm = SimulatedArm(robot, q0, encoder_noise_rad=encoder_noise_rad, joint_offset_rad=offsets, seed=seed + 1)
     X_nominal = robot.T_flange_camera_nominal
@@ -93,6 +97,27 @@ def free_reach(robot, reach, scene_config):
         return q if q is not None and checker.is_valid(q) else None
 
     return free
+
+
+def can_pick(robot, q_start: np.ndarray):
+    """``accept(scene, target_index)``: the arm can pick the target in the scene's TRUE world from ``q_start``.
+
+    For choosing demo scenes only (it reads the truth): a T pinned under other pipes, or too
+    close to a wall for the wrist camera, cannot be picked by any planner.
+    """
+    from planning.errors import PlanningError
+    from planning.grasp_planner import plan_grasp
+    from planning.world import world_from_truth
+
+    def accept(scene, target_index: int) -> bool:
+        target_id = f"{scene.objects[target_index].model.name}_{target_index}"  # world_from_truth's naming
+        try:
+            plan_grasp(robot, world_from_truth(scene.truth_dict()), target_id, q_start=q_start)
+        except PlanningError:
+            return False
+        return True
+
+    return accept
 
 
 def calibrate_on_board(rig: SimRig, out_dir: Path, views: int = 10, seed: int = 0, progress=print):

@@ -402,6 +402,7 @@ def hidden_target_scene(
     T_base_camera_first: np.ndarray,
     config: HiddenTargetConfig | None = None,
     intrinsics: Intrinsics | None = None,
+    accept: Callable[[Scene, int], bool] | None = None,
 ) -> HiddenTargetScene:
     """A scene with exactly one T pipe, partly hidden from ``T_base_camera_first``.
 
@@ -417,6 +418,8 @@ def hidden_target_scene(
             :func:`default_first_view`'s).
         config: acceptance tests and scene drawing (defaults: :class:`HiddenTargetConfig`).
         intrinsics: the camera's intrinsics (default: the Xtion preset).
+        accept: a further test of a scene and its target's index (e.g. that the arm can pick
+            the target), applied to scenes that pass the visibility tests.
 
     Raises:
         OcclusionError: for a bad camera pose.
@@ -428,6 +431,7 @@ def hidden_target_scene(
     T = _check_pose(T_base_camera_first)
     vc = cfg.visibility
     seen: list[tuple[int, float, float, float]] = []
+    refused = 0  # hidden as asked, but refused by ``accept``
     for k in range(cfg.max_tries):
         scene_seed = int(seed) + k * cfg.seed_stride
         models, target = _draw_models(cfg, np.random.default_rng([scene_seed, 1]))
@@ -438,7 +442,9 @@ def hidden_target_scene(
         renderer = DepthRenderer(scene.meshes(), intr, vc.baseline_m, vc.min_range_m, vc.max_range_m)
         vis = target_visibility(scene, target, T, intr, vc, renderer=renderer)
         if _accepts(cfg, vis):
-            return HiddenTargetScene(scene, target, vis, T, int(seed), scene_seed, k + 1)
+            if accept is None or accept(scene, target):
+                return HiddenTargetScene(scene, target, vis, T, int(seed), scene_seed, k + 1)
+            refused += 1
         seen.append((scene_seed, vis.total, min(vis.per_part), max(vis.per_part)))
     if not seen:
         raise NoHiddenSceneError(
@@ -449,7 +455,8 @@ def hidden_target_scene(
     raise NoHiddenSceneError(
         f"none of {cfg.max_tries} scenes from seed {seed} (stride {cfg.seed_stride}) hides the T as asked "
         f"(total visible in {cfg.visible_range}, a part <= {cfg.max_hidden_part_visible}, a part >= "
-        f"{cfg.min_seen_part_visible}); totals seen: {totals}; widen visible_range, raise max_tries, "
+        f"{cfg.min_seen_part_visible}; {refused} more refused by accept); totals seen: {totals}; "
+        "widen visible_range, raise max_tries, "
         "or choose a first view that looks over a wall"
     )
 
