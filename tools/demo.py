@@ -100,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     hidden = hidden_target_scene(
         args.seed,
         first.T_base_camera,
-        HiddenTargetConfig(target_radius_m=0.012, target_length_m=0.16, max_tries=300),
+        HiddenTargetConfig(target_radius_m=0.012, target_length_m=0.16, visible_range=(0.15, 0.75), max_tries=300),
         accept=can_pick(robot, first.q),
     )
     scene = hidden.scene
