@@ -26,7 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from planning.errors import PlanningError, PlanningInputError
 from planning.nbv import NBVConfig, ViewScore, cylinder_surface, score_view, views_around
-from planning.occupancy import OCCUPIED, UNKNOWN, OccupancyGrid
+from planning.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 
 Strategy = Literal["nbv", "random", "circle"]
 
@@ -49,6 +49,9 @@ class ActiveConfig(BaseModel):
     ik_restarts: int = Field(2, ge=0, description="IK restarts per candidate view")
     match_radius_tol_m: float = Field(
         0.003, gt=0, description="template and scene cylinders match within this radius (measured to ~1 mm)"
+    )
+    max_free_fraction: float = Field(
+        0.1, ge=0, le=1, description="a detection whose template surface lies this much in seen-free space is dropped"
     )
     part_radius_tol_m: float = Field(
         0.004, gt=0, description="a seen cylinder this close to a template radius may be part of the target"
@@ -263,6 +266,7 @@ class ActivePerception:
         times["parse"] = self._timed("parse", t0)
         t0 = time.perf_counter()
         detections = detect(self.template, scene, MatchConfig(radius_tol_m=self.cfg.match_radius_tol_m), self.cfg.seed)
+        detections = [d for d in detections if self._consistent_with_free_space(d)]
         scene = scene.with_detections(detections, time.perf_counter() - t0)
         times["detect"] = self._timed("detect", t0)
         best = max(detections, key=lambda d: (d.completeness, d.score), default=None)
@@ -321,6 +325,22 @@ class ActivePerception:
         return views_around(
             self.workcell.box_center_base, [self.cfg.circle_distance_m], [np.radians(self.cfg.circle_elevation_deg)], az
         )
+
+    def _consistent_with_free_space(self, detection) -> bool:
+        """A detection whose template would stand in space the camera has seen through is wrong.
+
+        The template's surface, moved half a voxel inward, lies behind every surface the camera
+        saw; for the true object those points are never carved free. A hypothesis with more than
+        ``max_free_fraction`` of them in free space is dropped (e.g. a T placed on a cross or on
+        two crossing pipes, its branch where there is nothing).
+        """
+        pts, normals = hypothesis_surface(self.template, detection, spacing_m=self.grid.voxel_m)
+        inner = pts - 0.5 * self.grid.voxel_m * normals
+        flat, inside = self.grid.index(inner)
+        if not inside.any():
+            return True
+        free = self.grid.states().reshape(-1)[flat[inside]] == FREE
+        return float(free.mean()) <= self.cfg.max_free_fraction
 
     def _where_the_rest_may_be(self) -> np.ndarray:
         """Unknown voxels within the template's reach of every seen cylinder that could be part of it.
