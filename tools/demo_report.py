@@ -90,7 +90,7 @@ def grasp_check(rig, result, scene, target_index: int) -> dict:
     world = true_world.without([o.name for o in true_world.obstacles if o.target == target_id])
     checker = CollisionChecker(robot, world)
     _, Q_hist = rig.arm.history()
-    Q_true = Q_hist[len(Q_hist) - _executed_steps(plan) :]
+    Q_true = Q_hist[len(Q_hist) - _executed_steps(plan, rig.arm.dt_s) :]
     free = bool(checker.all_collision_free(Q_true))
     picked = holds and free
     return {
@@ -109,10 +109,9 @@ def grasp_check(rig, result, scene, target_index: int) -> dict:
     }
 
 
-def _executed_steps(plan) -> int:
+def _executed_steps(plan, dt_s: float) -> int:
     """Control steps of the pick's trajectories in the arm's history (approach + retreat)."""
-    dt = 0.01
-    return sum(max(1, int(np.ceil(t.duration_s / dt))) for t in (plan.approach, plan.retreat))
+    return sum(max(1, int(np.ceil(t.duration_s / dt_s))) for t in (plan.approach, plan.retreat))
 
 
 def draw_demo(out: Path, result, scene, rig, template) -> list[str]:
