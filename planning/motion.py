@@ -11,6 +11,7 @@ joint step bounds the tcp's travel (:class:`EdgeResolution`).
 from __future__ import annotations
 
 import time
+import weakref
 from dataclasses import dataclass
 from typing import Literal
 
@@ -189,11 +190,14 @@ class _Space:
         self._orders: dict[int, np.ndarray] = {}
         self.si.setStateValidityChecker(lambda s: checker.is_valid(s[0:n]))
 
-        space = self
+        # A weak reference: OMPL keeps the validator, the validator must not keep this object, or
+        # the cycle runs through C++ where the garbage collector cannot see it (a leak of the
+        # whole checker per planner, measured ~200 MB with an occupancy world).
+        space = weakref.ref(self)
 
         class _BatchMotionValidator(ob.MotionValidator):
             def checkMotion(self, s1, s2) -> bool:
-                return space.edge_valid(np.array(s1[0:n]), np.array(s2[0:n]))
+                return space().edge_valid(np.array(s1[0:n]), np.array(s2[0:n]))
 
         self.mv = _BatchMotionValidator(self.si)  # keep referenced: OMPL holds a raw pointer
         self.si.setMotionValidator(self.mv)
