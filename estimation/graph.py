@@ -211,26 +211,17 @@ def build_graph(problem: Problem, config: GraphConfig) -> tuple[gtsam.NonlinearF
     if tracked:
         tracker_noise = pose_sigmas(nz.tracker_rot_rad, nz.tracker_trans_m)
         init.insert(W(0), to_pose3(_tracker_init(problem)))
-        if any(v.T_tracker_marker is not None for v in problem.views):
-            M_nominal = problem.T_flange_marker_nominal
-            if M_nominal is None:
-                raise InputError("tracked flange-marker poses need T_flange_marker_nominal (a first guess)")
-            graph.add(
-                gtsam.PriorFactorPose3(
-                    M(0), to_pose3(M_nominal), pose_sigmas(nz.marker_prior_rot_rad, nz.marker_prior_trans_m)
-                )
-            )
-            init.insert(M(0), to_pose3(M_nominal))
-        if any(v.T_tracker_board is not None for v in problem.views):
-            G_nominal = problem.T_board_marker_nominal
-            if G_nominal is None:
-                raise InputError("tracked board-marker poses need T_board_marker_nominal (a first guess)")
-            graph.add(
-                gtsam.PriorFactorPose3(
-                    G(0), to_pose3(G_nominal), pose_sigmas(nz.marker_prior_rot_rad, nz.marker_prior_trans_m)
-                )
-            )
-            init.insert(G(0), to_pose3(G_nominal))
+        marker_prior = pose_sigmas(nz.marker_prior_rot_rad, nz.marker_prior_trans_m)
+        for key, tracked_field, nominal_field, what in (
+            (M(0), "T_tracker_marker", "T_flange_marker_nominal", "flange-marker"),
+            (G(0), "T_tracker_board", "T_board_marker_nominal", "board-marker"),
+        ):
+            if any(getattr(v, tracked_field) is not None for v in problem.views):
+                nominal = getattr(problem, nominal_field)
+                if nominal is None:
+                    raise InputError(f"tracked {what} poses need {nominal_field} (a first guess)")
+                graph.add(gtsam.PriorFactorPose3(key, to_pose3(nominal), marker_prior))
+                init.insert(key, to_pose3(nominal))
         for i, v in enumerate(problem.views):
             if v.T_tracker_board is not None:
                 # board * board-marker = tracker * measured
