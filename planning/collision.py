@@ -2,8 +2,8 @@
 
 The robot's collision geometry comes from its model (``robot.collision_model``); the world's
 obstacles are added as geometry objects fixed to the universe joint. Self-collision pairs are
-filtered once per robot (adjacent links, and pairs that never touch over seeded random samples) and
-cached. Checks run in C++ through a broad-phase manager pool: one call checks a whole batch of
+filtered once per robot (adjacent links that touch at their joint, and pairs that never touch over
+seeded random samples) and cached. Checks run in C++ through a broad-phase manager pool: one call checks a whole batch of
 states (one FK pass each), so a motion validator checks an edge with one Python call.
 """
 
@@ -76,9 +76,12 @@ def _moving_geometries(geom_model) -> np.ndarray:
 def self_collision_pairs(robot, config: CollisionConfig | None = None) -> SelfCollisionPairs:
     """Self-collision pairs worth checking for ``robot``, computed once per robot and cached.
 
-    Pairs on the same joint never move relative to each other; pairs on adjacent joints touch at
-    the joint by construction; pairs that never touch (or always touch) over
-    ``config.self_collision_samples`` seeded random configurations are dropped too.
+    Pairs on the same joint never move relative to each other. Pairs on adjacent joints that touch
+    in the reference configuration (q = 0, clipped to the limits) meet at their joint by
+    construction and are dropped; adjacent pairs apart there are kept, because a payload on the
+    last link (a wrist camera) can swing into the link before it. Pairs that never touch (or
+    always touch) over ``config.self_collision_samples`` seeded random configurations are dropped
+    too.
     """
     import pinocchio as pin
 
@@ -88,7 +91,7 @@ def self_collision_pairs(robot, config: CollisionConfig | None = None) -> SelfCo
         robot.name,
         model.nq,
         tuple(
-            (g.name, type(g.geometry).__name__, g.parentJoint, g.placement.translation.tobytes())
+            (g.name, type(g.geometry).__name__, g.parentJoint, g.placement.homogeneous.tobytes())
             for g in gm_robot.geometryObjects
         ),
         config.self_collision_samples,
@@ -103,13 +106,15 @@ def self_collision_pairs(robot, config: CollisionConfig | None = None) -> SelfCo
     objs = gm.geometryObjects
     joints = np.array([g.parentJoint for g in objs])
     parents = np.array(list(model.parents))
+    lower, upper = _finite_limits(model)
+    touching_at_reference = _colliding_pairs_at(model, gm, np.clip(np.zeros(model.nq), lower, upper))
     candidates, adjacent = [], 0
     for i in range(len(objs)):
         for j in range(i + 1, len(objs)):
             a, b = joints[i], joints[j]
             if a == b:
                 continue
-            if parents[a] == b or parents[b] == a:
+            if (parents[a] == b or parents[b] == a) and (i, j) in touching_at_reference:
                 adjacent += 1
                 continue
             candidates.append((i, j))
@@ -118,7 +123,6 @@ def self_collision_pairs(robot, config: CollisionConfig | None = None) -> SelfCo
     gd = pin.GeometryData(gm)
     data = model.createData()
     rng = np.random.default_rng(config.self_collision_seed)
-    lower, upper = _finite_limits(model)
     Q = rng.uniform(lower, upper, size=(config.self_collision_samples, model.nq))
     hits = np.zeros(len(candidates), dtype=np.int64)
     for q in Q:  # one-off per robot (cached); coal does the per-pair work
@@ -131,6 +135,22 @@ def self_collision_pairs(robot, config: CollisionConfig | None = None) -> SelfCo
     result = SelfCollisionPairs(kept, adjacent, int(never.sum()), int(always.sum()), len(Q))
     _PAIR_CACHE[key] = result
     return result
+
+
+def _colliding_pairs_at(model, geom_model, q: np.ndarray) -> set[tuple[int, int]]:
+    """Index pairs (i < j) of ``geom_model``'s objects on different joints that collide at ``q``."""
+    import pinocchio as pin
+
+    gm = geom_model.copy()
+    gm.removeAllCollisionPairs()
+    gm.addAllCollisionPairs()
+    gd = pin.GeometryData(gm)
+    pin.computeCollisions(model, model.createData(), gm, gd, q, False)
+    return {
+        (min(p.first, p.second), max(p.first, p.second))
+        for p, r in zip(gm.collisionPairs, gd.collisionResults, strict=True)
+        if r.isCollision()
+    }
 
 
 def _finite_limits(model) -> tuple[np.ndarray, np.ndarray]:

@@ -4,8 +4,9 @@
   Kinematics: the nominal chain (joint origins in the parent link frame, rpy = 0).
   Velocity and effort limits: the Dynamixel MX servo on each joint at 12 V (no-load speed, stall torque).
   Masses: estimated from the servos (the public URDFs hold dummies); about 2 kg for the arm.
-  Collision geometry: one box per link along the segment to the next joint (3 mm past each end), 52 x 48 mm in section
-  (an MX servo, 40 x 41 mm, with its bracket), plus the base, gripper palm, fingers and camera body.
+  Collision geometry: one box per link along the segment to the next joint (3 mm past each end),
+  52 x 48 mm in section (an MX servo, 40 x 41 mm, with its bracket), plus the base, gripper palm,
+  fingers and camera body.
   Gripper: two parallel fingers on prismatic joints, the right one mimicking the left; the opening
   between the finger pads is twice the joint value, 0 (closed) to 0.030 m (Robai's "open", 0.015).
 -->
@@ -272,7 +273,7 @@
   <joint name="camera_mount" type="fixed">
     <parent link="flange"/>
     <child link="camera_link"/>
-    <origin xyz="0.05 0 -0.04" rpy="0 0 0"/>
+    <origin xyz="0.05 0 -0.034" rpy="0 0 0"/>
   </joint>
   <link name="camera_link">
     <inertial>

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -10,17 +12,28 @@ from planning.errors import PlanningInputError
 from planning.world import Obstacle, World, box
 
 
-def test_self_pairs_drop_adjacent_and_same_joint(cyton):
+def test_self_pairs_drop_touching_adjacent_and_same_joint(cyton):
     pairs = self_collision_pairs(cyton)
     gm = cyton.collision_model
     joint = {g.name: g.parentJoint for g in gm.geometryObjects}
-    parents = list(cyton.model.parents)
     for a, b in pairs.kept:
-        ja, jb = joint[a], joint[b]
-        assert ja != jb
-        assert parents[ja] != jb and parents[jb] != ja
-    assert pairs.adjacent > 0 and pairs.never > 0
+        assert joint[a] != joint[b]
+    assert pairs.adjacent == cyton.nq  # each link box meets the next at its joint
+    assert pairs.never > 0
     assert self_collision_pairs(cyton) is pairs  # cached
+
+
+def test_a_payload_swinging_into_the_link_before_it_is_checked(cyton):
+    """The camera is on the wrist-roll link, adjacent to the wrist-pitch link, yet can hit it."""
+    lowered = cyton.collision_model.copy()
+    camera = lowered.geometryObjects[lowered.getGeometryId("camera_link_0")]
+    placement = camera.placement.copy()
+    placement.translation = placement.translation - [0.0, 0.0, 0.008]  # 3 mm into the servo's box
+    camera.placement = placement
+    robot = SimpleNamespace(name=cyton.name, model=cyton.model, collision_model=lowered)
+    pair = ("wrist_pitch_link_0", "camera_link_0")
+    assert pair in self_collision_pairs(robot).kept  # also: the cache tells the two mounts apart
+    assert pair not in self_collision_pairs(cyton).kept  # the real mount clears the servo by 5 mm
 
 
 def test_box_at_the_tcp_collides_and_is_named(cyton):
