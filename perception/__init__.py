@@ -10,6 +10,7 @@ from perception.graph import CylinderGraph
 from perception.matching import Detection
 from perception.parse import SceneModel, parse_scene
 from perception.parse_config import MatchConfig, ParseConfig, load_parse_config
+from perception.realsense import RealSenseCamera
 from perception.recording import FrameRecord, Recording, RecordingMeta, RecordingWriter, read_recording, read_truth
 from perception.templates import Template, detect, template_from_mesh, template_from_model, template_from_name
 from perception.views import View, look_at, sample_view_poses, select_views
@@ -25,6 +26,7 @@ __all__ = [
     "MatchConfig",
     "ParseConfig",
     "PerceptionError",
+    "RealSenseCamera",
     "Recording",
     "RecordingMeta",
     "RecordingWriter",

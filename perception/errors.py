@@ -47,3 +47,7 @@ class OcclusionError(PerceptionError):
 
 class NoHiddenSceneError(OcclusionError):
     """No seed within the allowed tries gave a scene whose target is hidden as requested."""
+
+
+class CameraUnavailableError(PerceptionError):
+    """A real camera that is not connected or refuses the requested stream mode."""
