@@ -1,6 +1,6 @@
 """Estimation: hand-eye calibration and multi-view alignment in one GTSAM factor graph."""
 
-from estimation.align import AlignmentResult, align_scans, align_views, fuse
+from estimation.align import AlignmentResult, IncrementalAlignment, align_scans, align_views, fuse
 from estimation.baselines import multiway_registration, opencv_hand_eye
 from estimation.config import (
     AlignmentConfig,
@@ -27,6 +27,7 @@ from estimation.handeye import (
     calibrate_hand_eye,
     solve_hand_eye,
 )
+from estimation.incremental import IncrementalEstimate, IncrementalGraph
 from estimation.observability import Observability
 
 __all__ = [
@@ -39,6 +40,9 @@ __all__ = [
     "GraphConfig",
     "HandEyeResult",
     "IcpConfig",
+    "IncrementalAlignment",
+    "IncrementalEstimate",
+    "IncrementalGraph",
     "InputError",
     "NoiseConfig",
     "NotEnoughViewsError",

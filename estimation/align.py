@@ -36,6 +36,7 @@ class AlignmentResult:
         fk_residual: per view how far the flange moved from its FK prior (m, rad).
         fused: (N, 3) all views' points in the base frame (voxel-downsampled).
         icp_s, solve_s, total_s: times.
+        joint_offsets: (n,) the arm's estimated zero offsets (reading minus truth), rad, when estimated.
     """
 
     T_base_camera: tuple[np.ndarray, ...]
@@ -52,6 +53,7 @@ class AlignmentResult:
     icp_s: float
     solve_s: float
     total_s: float
+    joint_offsets: np.ndarray | None = None
 
     def to_dict(self) -> dict:
         """A JSON-ready summary (without the cloud)."""
@@ -75,6 +77,7 @@ class AlignmentResult:
             "icp_s": self.icp_s,
             "solve_s": self.solve_s,
             "total_s": self.total_s,
+            "joint_offsets_deg": None if self.joint_offsets is None else np.degrees(self.joint_offsets).tolist(),
         }
 
 
@@ -100,12 +103,13 @@ def align_scans(
     cov_flange: Sequence[np.ndarray],
     T_flange_camera: np.ndarray,
     config: AlignmentConfig | None = None,
-    corrupt_edge: tuple[int, int, np.ndarray] | None = None,
     scans: ScanSet | None = None,
     hand_eye_cov: np.ndarray | None = None,
     placement: Sequence[int] | None = None,
     T_base_placement: Sequence[np.ndarray] = (),
     intrinsics: Sequence[float] | None = None,
+    joint_readings: np.ndarray | None = None,
+    kinematics=None,
 ) -> AlignmentResult:
     """Align depth views from their FK flange poses, a hand-eye guess and scan-to-scan edges.
 
@@ -115,15 +119,18 @@ def align_scans(
         cov_flange: (K, 6, 6) their covariances (GTSAM tangent order).
         T_flange_camera: the hand-eye: the prior's centre and the seed.
         config: graph, ICP, fused-cloud settings.
-        corrupt_edge: (i, j, T_err) multiplies the measured edge (i, j) by ``T_err`` -- a fault
-            injection for the robustness benchmark, never for real use.
-        scans: preprocessed scans to reuse (built from ``clouds_camera`` when None).
+        scans: preprocessed scans to reuse (built from ``clouds_camera`` when None): anything with
+            the :class:`estimation.icp.ScanSet` interface (``config``, ``register``).
         hand_eye_cov: (6, 6) covariance of ``T_flange_camera`` (e.g. from a calibration); default
             the config's wide prior.
         placement, T_base_placement: base placement of each view and the placements' first guesses
             (``T_base0_basek``, k >= 1, e.g. from odometry) when the mobile base moved.
         intrinsics: (fx, fy, cx, cy, width, height): lets each scan pair use only what both
             cameras could see (recommended; see :class:`estimation.icp.ScanSet`).
+        joint_readings, kinematics: (K, n) the joint readings behind ``T_base_flange`` and the robot
+            model (``fk``, ``jacobian``) they went through: with both, the graph estimates the
+            arm's per-joint zero offsets (``config.graph.noise.joint_offset_rad`` prior) rather than
+            treating their systematic error as independent noise.
 
     Raises:
         NotEnoughViewsError: fewer than 2 views.
@@ -138,11 +145,17 @@ def align_scans(
     X0 = check_pose(T_flange_camera, "T_flange_camera")
     placement = np.zeros(n, dtype=int) if placement is None else np.asarray(placement, dtype=int)
     places = [np.eye(4), *(check_pose(T, "T_base_placement") for T in T_base_placement)]
+    if (joint_readings is None) != (kinematics is None):
+        raise InputError("joint_readings and kinematics go together (both or neither)")
+    Q = None if joint_readings is None else np.asarray(joint_readings, dtype=np.float64)
+    if Q is not None and (Q.ndim != 2 or len(Q) != n or not np.all(np.isfinite(Q))):
+        raise InputError(f"joint_readings must be finite (K={n}, n), got {Q.shape}")
     views = tuple(
         View(
             T_base_flange=check_pose(T, f"T_base_flange[{i}]"),
             cov_flange=np.asarray(c, dtype=np.float64),
             placement=int(placement[i]),
+            q_measured=None if Q is None else Q[i],
         )
         for i, (T, c) in enumerate(zip(T_base_flange, cov_flange, strict=True))
     )
@@ -170,13 +183,6 @@ def align_scans(
             keep = tuple(e for e, w in zip(edges, sol.edge_weight, strict=True) if w >= 0.5)
             new, _, dropped = scan_edges(scans, T_cam, config.graph.noise.edge_information_scale, pairs=redo)
             edges = keep + new
-        if corrupt_edge is not None:
-            edges = tuple(
-                type(e)(e.i, e.j, e.T_ci_cj @ corrupt_edge[2], e.information)
-                if (e.i, e.j) == tuple(corrupt_edge[:2])
-                else e
-                for e in edges
-            )
         icp_s += time.perf_counter() - t0
         problem = Problem(
             views=views,
@@ -186,6 +192,7 @@ def align_scans(
             estimate_hand_eye=config.estimate_hand_eye,
             hand_eye_prior_cov=hand_eye_cov,
             T_base_placement_init=tuple(places[1:]),
+            kinematics=kinematics,
         )
         sol = solve(problem, config.graph)
         solve_s += sol.solve_s
@@ -210,6 +217,7 @@ def align_scans(
         icp_s=icp_s,
         solve_s=solve_s,
         total_s=time.perf_counter() - t_start,
+        joint_offsets=sol.joint_offsets,
     )
 
 
@@ -241,9 +249,96 @@ def align_views(recording, robot, hand_eye=None, config: AlignmentConfig | None 
         placement=s.placement,
         T_base_placement=s.T_base_placement,
         intrinsics=s.intrinsics + s.image_size,
+        **s.joint_model(robot, config.estimate_joint_offsets),
     )
 
 
 def targetless_config(config: CalibrationConfig) -> AlignmentConfig:
     """The alignment settings a targetless calibration runs with."""
     return AlignmentConfig(graph=config.graph, icp=config.icp, estimate_hand_eye=True)
+
+
+class IncrementalAlignment:
+    """:func:`align_scans` for views that arrive one by one (the active-perception loop).
+
+    Each new scan is registered onto the earlier scans near it, seeded by the current estimate
+    (FK through the current hand-eye for the new view), and the graph takes the view and its edges
+    in one iSAM2 update (:class:`estimation.incremental.IncrementalGraph`) instead of a new batch
+    solve. Scans are preprocessed once, when added.
+
+    Args:
+        T_flange_camera: the hand-eye: the prior's centre and the first guess.
+        config: graph, ICP and fused-cloud settings (``relinearize_edges`` does not apply: edges are
+            registered once, from the estimate when their view arrives).
+        hand_eye_cov: (6, 6) covariance of ``T_flange_camera``; default the config's wide prior.
+        intrinsics: (fx, fy, cx, cy, width, height) of the depth camera (see :func:`align_scans`).
+        kinematics: the robot model when the views carry their joint readings (joint offsets estimated).
+    """
+
+    def __init__(
+        self,
+        T_flange_camera: np.ndarray,
+        config: AlignmentConfig | None = None,
+        hand_eye_cov: np.ndarray | None = None,
+        intrinsics: Sequence[float] | None = None,
+        kinematics=None,
+    ):
+        from estimation.incremental import IncrementalGraph
+
+        self.config = config or AlignmentConfig()
+        X0 = check_pose(T_flange_camera, "T_flange_camera")
+        prior = hand_eye_cov if self.config.estimate_hand_eye else np.eye(6) * 1e-14
+        self._graph = IncrementalGraph(X0, self.config.graph, prior, kinematics)
+        self._kinematics = kinematics
+        self._scans = ScanSet([], self.config.icp, intrinsics)
+        self._clouds: list[np.ndarray] = []
+        self._estimate = None
+        self.edges: list[tuple[int, int]] = []
+        self.dropped_pairs: list[tuple[int, int]] = []
+
+    def __len__(self) -> int:
+        return len(self._clouds)
+
+    @property
+    def estimate(self):
+        """The :class:`estimation.incremental.IncrementalEstimate` after the last view (None before the first)."""
+        return self._estimate
+
+    def add_view(
+        self,
+        cloud_camera: np.ndarray,
+        T_base_flange: np.ndarray,
+        cov_flange: np.ndarray,
+        q_measured: np.ndarray | None = None,
+    ):
+        """Add one view; returns the :class:`estimation.incremental.IncrementalEstimate` of all views so far.
+
+        Raises:
+            RegistrationError: the cloud has too few points in range.
+            InputError: a bad pose, or no joint reading while the joint offsets are estimated.
+        """
+        T_f = check_pose(T_base_flange, "T_base_flange")
+        if (q_measured is None) != (self._kinematics is None):
+            raise InputError("q_measured is needed exactly when the alignment was made with a kinematic model")
+        k = self._scans.add(cloud_camera)
+        self._clouds.append(np.asarray(cloud_camera, dtype=np.float64))
+        if self._estimate is None:
+            X, T_cam = self._graph.T_flange_camera_nominal, []
+        else:
+            X, T_cam = self._estimate.T_flange_camera, list(self._estimate.T_base_camera)
+        T_cam.append(T_f @ X)
+        d = self.config.icp.max_pairs_distance_m
+        pairs = [(i, k) for i in range(k) if np.linalg.norm(T_cam[i][:3, 3] - T_cam[k][:3, 3]) <= d]
+        edges, _, dropped = scan_edges(self._scans, T_cam, self.config.graph.noise.edge_information_scale, pairs)
+        view = View(T_base_flange=T_f, cov_flange=np.asarray(cov_flange, dtype=np.float64), q_measured=q_measured)
+        self._estimate = self._graph.add_view(view, edges)
+        self.edges += [(e.i, e.j) for e in edges]
+        self.dropped_pairs += list(dropped)
+        return self._estimate
+
+    def fused(self, voxel_m: float | None = None) -> np.ndarray:
+        """All views so far in the base frame at the current estimate (``config.fused_voxel_m`` by default)."""
+        if self._estimate is None:
+            raise InputError("no view added yet")
+        v = self.config.fused_voxel_m if voxel_m is None else voxel_m
+        return fuse(self._clouds, self._estimate.T_base_camera, v)

@@ -36,12 +36,24 @@ class NoiseConfig(_Model):
         5.0 * _DEG, gt=0, description="prior on the flange marker's pose around its nominal value, rad"
     )
     marker_prior_trans_m: float = Field(0.02, gt=0, description="... and translation, m")
+    joint_offset_rad: float = Field(
+        0.1 * _DEG,
+        gt=0,
+        description="prior on each joint's zero offset (reading minus truth, the same in every view), rad: "
+        "used when the graph estimates the offsets (views with joint readings and a kinematic model)",
+    )
     odometry_rot_rad: float = Field(1.0 * _DEG, gt=0, description="base odometry between placements, rad")
     odometry_trans_m: float = Field(0.01, gt=0, description="... and translation, m")
     edge_kernel: Literal["huber", "cauchy", "none"] = Field(
         "cauchy", description="robust M-estimator on scan-to-scan edges (one wrong edge must not pull the rest)"
     )
-    edge_kernel_k: float = Field(2.0, gt=0, description="robust threshold on an edge's whitened error")
+    edge_kernel_k: float = Field(
+        3.5,
+        gt=0,
+        description="robust threshold on an edge's whitened error norm. An honest 6-D edge's whitened norm is "
+        "chi-distributed (6 dof: median 2.3, 95 % below 3.5; measured on simulated ICP edges: median 2.6), so a "
+        "smaller threshold down-weights good edges too; a 5 cm wrong edge sits near 100",
+    )
     edge_information_scale: float = Field(
         0.5,
         gt=0,
@@ -52,11 +64,20 @@ class NoiseConfig(_Model):
 
 
 class SolverConfig(_Model):
-    """Levenberg-Marquardt settings."""
+    """Levenberg-Marquardt settings (batch), and iSAM2's (views added one by one)."""
 
     max_iterations: int = Field(100, ge=1)
     relative_error_tol: float = Field(1e-10, gt=0)
     absolute_error_tol: float = Field(1e-12, ge=0)
+    isam_relinearize_threshold: float = Field(
+        1e-6,
+        gt=0,
+        description="iSAM2 relinearises a variable whose update exceeds this (tangent norm): far below the "
+        "accuracy wanted, or it stops on a stale linearisation (1e-3, GTSAM's usual, left 0.2 mm, measured)",
+    )
+    isam_extra_updates: int = Field(
+        5, ge=0, description="extra iSAM2 iterations after adding a view (each relinearises what moved)"
+    )
 
 
 class ObservabilityConfig(_Model):
@@ -145,6 +166,11 @@ class CalibrationConfig(_Model):
     raise_if_not_observable: bool = Field(
         True, description="raise NotObservableError rather than return a result flagged not observable"
     )
+    estimate_joint_offsets: bool = Field(
+        True,
+        description="calibrate_hand_eye: the arm's per-joint zero offsets are unknowns of the graph (from the "
+        "recording's joint readings), not error the views average out",
+    )
 
 
 class AlignmentConfig(_Model):
@@ -154,6 +180,9 @@ class AlignmentConfig(_Model):
     icp: IcpConfig = IcpConfig()
     estimate_hand_eye: bool = Field(True, description="keep the hand-eye an unknown (else held at its prior)")
     fused_voxel_m: float = Field(0.002, ge=0, description="voxel of the fused cloud, m (0: no downsampling)")
+    estimate_joint_offsets: bool = Field(
+        True, description="align_views: the arm's per-joint zero offsets are unknowns (see CalibrationConfig)"
+    )
     relinearize_edges: int = Field(
         1, ge=0, le=5, description="times the down-weighted ICP edges are re-run seeded by the graph's estimate"
     )

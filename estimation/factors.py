@@ -188,3 +188,62 @@ def robust(noise: gtsam.noiseModel.Base, kernel: str, k: float) -> gtsam.noiseMo
     if kernel not in est:
         raise InputError(f"robust kernel {kernel!r} unknown; valid: huber, cauchy, none")
     return gtsam.noiseModel.Robust.Create(est[kernel].Create(k), noise)
+
+
+def joint_offset_factor(
+    key_flange: int,
+    key_offsets: int,
+    robot,
+    q_measured: np.ndarray,
+    noise: gtsam.noiseModel.Base,
+    frame: str = "flange",
+    key_placement: int | None = None,
+) -> gtsam.CustomFactor:
+    """Forward kinematics of a joint reading whose zero offsets are unknown.
+
+    The arm reads ``q = q_true + delta`` (a miscalibrated zero per joint, the same in every view), so
+    the flange is at ``FK(q - delta)``. Error ``Log(FK(q - delta)^-1 F)`` (6-vector), or with a base
+    placement ``P`` (the view taken after the mobile base moved) ``Log((P FK(q - delta))^-1 F)``.
+    The Jacobian in ``delta`` is the robot's LOCAL frame Jacobian: ``FK(q - delta - d) =
+    FK(q - delta) Exp(-J d)``.
+
+    Args:
+        key_flange: Pose3 key of the view's flange pose.
+        key_offsets: Vector key of the (n,) joint offsets ``delta``, radians.
+        robot: the kinematic model (``fk``, ``jacobian``: :class:`robot.RobotModel`).
+        q_measured: (n,) the joint reading of the view, radians.
+        noise: 6-dimensional noise model (the encoder noise through ``J Sigma_q J^T``).
+        frame: the frame the factor is about.
+        key_placement: Pose3 key of the view's base placement ``T_base0_basek`` (None: placement 0).
+    """
+    q_measured = np.asarray(q_measured, dtype=np.float64).copy()
+    keys = [key_flange, key_offsets] + ([] if key_placement is None else [key_placement])
+
+    def kinematics(values: gtsam.Values) -> tuple[gtsam.Pose3, np.ndarray]:
+        q = q_measured - values.atVector(key_offsets)
+        J = robot.jacobian(q, frame, reference="local")
+        return to_pose3(robot.fk(q, frame)), np.vstack([J[3:], J[:3]])
+
+    def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list[np.ndarray] | None) -> np.ndarray:
+        Fi = values.atPose3(key_flange)
+        K, J = kinematics(values)
+        if H is None:
+            Pk = K if key_placement is None else values.atPose3(key_placement).compose(K)
+            return Pk.localCoordinates(Fi)
+        HP = np.zeros((6, 6), order="F")
+        HK = np.zeros((6, 6), order="F")
+        HQ = np.zeros((6, 6), order="F")
+        HF = np.zeros((6, 6), order="F")
+        if key_placement is None:
+            e = K.localCoordinates(Fi, HQ, HF)
+            H[0] = HF
+            H[1] = -HQ @ J
+            return e
+        Pk = values.atPose3(key_placement).compose(K, HP, HK)
+        e = Pk.localCoordinates(Fi, HQ, HF)
+        H[0] = HF
+        H[1] = -HQ @ HK @ J
+        H[2] = HQ @ HP
+        return e
+
+    return gtsam.CustomFactor(noise, gtsam.KeyVector(keys), error)

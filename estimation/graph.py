@@ -7,13 +7,18 @@ Unknowns (GTSAM keys):
   first base placement (called ``base``);
 * ``B(0)`` the board ``T_base_board``; ``W(0)`` the tracker ``T_base_tracker``; ``M(0)`` the flange
   marker ``T_flange_marker``; ``G(0)`` the board's marker ``T_board_marker``;
-* ``P(k)`` the base placement ``k >= 1`` (``T_base_basek``) when the mobile base moved.
+* ``P(k)`` the base placement ``k >= 1`` (``T_base_basek``) when the mobile base moved;
+* ``D(0)`` the arm's per-joint zero offsets (a vector), when the views carry their joint readings
+  and the problem its kinematic model: the flange priors become ``F(i) = FK(q_i - D(0))``, so the
+  systematic part of the kinematic error is estimated instead of averaged as if it were noise.
 
 Factors, each only when the data holds it: forward-kinematics priors with covariance
 ``J Sigma_q J^T``; ``C(i) = F(i) X(0)``; the board corners of each view; tracked marker and board
 poses; scan-to-scan edges between cameras under a robust kernel; base odometry; a weak prior on the
 hand-eye around its nominal value (it makes "not observable" measurable rather than singular).
-Solved with Levenberg-Marquardt; marginal covariances for every pose.
+Solved with Levenberg-Marquardt; marginal covariances for every pose. The builders of the
+unknowns every graph has, of one view and of one edge (:func:`add_base`, :func:`add_view`,
+:func:`edge_factor`) also grow the iSAM2 graph of :mod:`estimation.incremental` view by view.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
-from gtsam.symbol_shorthand import B, C, F, G, M, P, W, X
+from gtsam.symbol_shorthand import B, C, D, F, G, M, P, W, X
 
 from estimation.config import GraphConfig
 from estimation.errors import InputError, NotEnoughViewsError, SolverError
@@ -31,6 +36,7 @@ from estimation.factors import (
     board_corners_factor,
     composed_pose_factor,
     gaussian,
+    joint_offset_factor,
     pose_sigmas,
     project,
     robust,
@@ -41,6 +47,9 @@ from estimation.poses import check_pose, from_pose3, inv, log_se3, to_pose3
 # kinematic error) keeps the information matrix conditioned well enough for the marginals' Cholesky
 # factorisation when a direction is known from the weak prior only (measured: 1e-5 fails there).
 TIE_SIGMA = 1e-4
+_TIE = gtsam.noiseModel.Isotropic.Sigma(6, TIE_SIGMA)
+# A joint offset that is held rather than estimated (see add_base): stiff, not singular.
+HELD_OFFSET_SIGMA_RAD = 1e-7
 
 
 @dataclass(frozen=True)
@@ -58,6 +67,8 @@ class View:
         T_tracker_marker: tracked pose of the flange marker.
         T_tracker_board: tracked pose of the board's marker.
         has_camera: the view has camera data (corners or a scan): gets a camera unknown.
+        q_measured: (n,) the joint reading behind ``T_base_flange`` (lets the graph estimate the
+            joint zero offsets when the problem has a kinematic model).
     """
 
     T_base_flange: np.ndarray
@@ -69,6 +80,7 @@ class View:
     T_tracker_marker: np.ndarray | None = None
     T_tracker_board: np.ndarray | None = None
     has_camera: bool = True
+    q_measured: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -98,6 +110,8 @@ class Problem:
     T_flange_camera_init: np.ndarray | None = None  # start of LM (defaults to the nominal)
     estimate_hand_eye: bool = True
     hand_eye_prior_cov: np.ndarray | None = None  # (6, 6); default from the noise config
+    kinematics: object | None = None  # robot model (fk, jacobian): estimate joint offsets from q_measured
+    flange_frame: str = "flange"
 
 
 @dataclass(frozen=True)
@@ -122,6 +136,8 @@ class Solution:
     iterations: int
     final_error: float
     solve_s: float
+    joint_offsets: np.ndarray | None = None  # (n,) rad, when estimated
+    cov_joint_offsets: np.ndarray | None = None
     hand_eye_prior_cov: np.ndarray = field(repr=False, default_factory=lambda: np.eye(6))
 
 
@@ -136,6 +152,11 @@ def _check_problem(problem: Problem) -> None:
             raise InputError(f"views[{i}].placement = {v.placement}; valid: 0..{n_place - 1}")
         if v.corners_uv is not None and (problem.board_points is None or problem.intrinsics is None):
             raise InputError(f"views[{i}] has board corners but the problem has no board_points/intrinsics")
+    if problem.kinematics is not None:
+        nq = int(problem.kinematics.nq)
+        for i, v in enumerate(problem.views):
+            if v.q_measured is None or np.shape(v.q_measured) != (nq,) or not np.all(np.isfinite(v.q_measured)):
+                raise InputError(f"views[{i}].q_measured must be a finite ({nq},) joint reading with a kinematic model")
     for e in problem.edges:
         if not (0 <= e.i < len(problem.views) and 0 <= e.j < len(problem.views)) or e.i == e.j:
             raise InputError(f"edge ({e.i}, {e.j}) does not join two different views of {len(problem.views)}")
@@ -150,39 +171,13 @@ def build_graph(problem: Problem, config: GraphConfig) -> tuple[gtsam.NonlinearF
     index: dict[str, list[int]] = {"corners": [], "edges": [], "fk": []}
     n = len(problem.views)
 
-    # 1. The hand-eye: a weak prior around its nominal value (or a tight one if it is held fixed).
-    X_nominal = to_pose3(problem.T_flange_camera_nominal)
-    graph.add(gtsam.PriorFactorPose3(X(0), X_nominal, gaussian(hand_eye_prior_cov(problem, config))))
-    X_init = to_pose3(problem.T_flange_camera_init) if problem.T_flange_camera_init is not None else X_nominal
-    init.insert(X(0), X_init)
-
-    # 2. Base placements: the first is the reference frame; odometry between consecutive ones.
-    odometry = pose_sigmas(nz.odometry_rot_rad, nz.odometry_trans_m)
+    X_init = add_base(graph, init, problem, config)
     placements = [np.eye(4), *(check_pose(T, "T_base_placement_init") for T in problem.T_base_placement_init)]
-    for k in range(1, len(placements)):
-        init.insert(P(k), to_pose3(placements[k]))
-        prev = P(k - 1) if k > 1 else None
-        meas = to_pose3(inv(placements[k - 1]) @ placements[k])
-        if prev is None:
-            graph.add(gtsam.PriorFactorPose3(P(k), meas, odometry))
-        else:
-            graph.add(gtsam.BetweenFactorPose3(prev, P(k), meas, odometry))
 
     # 3. Flange poses from forward kinematics; camera = flange * hand-eye.
-    tie = gtsam.noiseModel.Isotropic.Sigma(6, TIE_SIGMA)
     for i, v in enumerate(problem.views):
-        T_fk = to_pose3(v.T_base_flange)
-        noise = gaussian(v.cov_flange)
         index["fk"].append(graph.size())
-        if v.placement == 0:
-            graph.add(gtsam.PriorFactorPose3(F(i), T_fk, noise))
-        else:
-            graph.add(gtsam.BetweenFactorPose3(P(v.placement), F(i), T_fk, noise))
-        T_flange0 = placements[v.placement] @ v.T_base_flange
-        init.insert(F(i), to_pose3(T_flange0))
-        if v.has_camera:
-            graph.add(composed_pose_factor(F(i), X(0), C(i), tie))
-            init.insert(C(i), to_pose3(T_flange0 @ from_pose3(X_init)))
+        add_view(graph, init, i, v, problem, placements[v.placement], X_init)
 
     # 4. The board seen by the camera: all corners of a view in one vectorised factor.
     has_corners = [v.corners_uv is not None and len(v.corners_uv) > 0 for v in problem.views]
@@ -232,17 +227,86 @@ def build_graph(problem: Problem, config: GraphConfig) -> tuple[gtsam.NonlinearF
 
     # 6. Scan-to-scan edges under a robust kernel.
     for e in problem.edges:
-        noise = robust(
-            gtsam.noiseModel.Gaussian.Information(np.asarray(e.information, dtype=np.float64)),
-            nz.edge_kernel,
-            nz.edge_kernel_k,
-        )
         index["edges"].append(graph.size())
-        graph.add(gtsam.BetweenFactorPose3(C(e.i), C(e.j), to_pose3(e.T_ci_cj), noise))
+        graph.add(edge_factor(e, config))
 
     if n > 0 and not any(v.has_camera for v in problem.views):
         raise InputError("no view has camera data: nothing ties the hand-eye")
     return graph, init, index
+
+
+def add_base(graph: gtsam.NonlinearFactorGraph, init: gtsam.Values, problem: Problem, config: GraphConfig):
+    """The unknowns every graph has: hand-eye (weak prior), base placements (odometry), joint offsets.
+
+    Returns the hand-eye's initial value (a Pose3).
+    """
+    nz = config.noise
+    # 1. The hand-eye: a weak prior around its nominal value (or a tight one if it is held fixed).
+    X_nominal = to_pose3(problem.T_flange_camera_nominal)
+    graph.add(gtsam.PriorFactorPose3(X(0), X_nominal, gaussian(hand_eye_prior_cov(problem, config))))
+    X_init = to_pose3(problem.T_flange_camera_init) if problem.T_flange_camera_init is not None else X_nominal
+    init.insert(X(0), X_init)
+
+    # 2. Base placements: the first is the reference frame; odometry between consecutive ones.
+    odometry = pose_sigmas(nz.odometry_rot_rad, nz.odometry_trans_m)
+    placements = [np.eye(4), *(check_pose(T, "T_base_placement_init") for T in problem.T_base_placement_init)]
+    for k in range(1, len(placements)):
+        init.insert(P(k), to_pose3(placements[k]))
+        meas = to_pose3(inv(placements[k - 1]) @ placements[k])
+        if k == 1:
+            graph.add(gtsam.PriorFactorPose3(P(k), meas, odometry))
+        else:
+            graph.add(gtsam.BetweenFactorPose3(P(k - 1), P(k), meas, odometry))
+
+    # 2b. The joint zero offsets, when the views carry their joint readings. The last joint's (the
+    # flange's parent) turns the flange about an axis fixed in the flange frame: FK(q - d) = FK(q) Z(d)
+    # with Z constant, which the hand-eye absorbs exactly. While the hand-eye is an unknown that
+    # offset is held at zero (the hand-eye is then relative to the flange at that joint's encoder zero).
+    if problem.kinematics is not None:
+        nq = int(problem.kinematics.nq)
+        sigmas = np.full(nq, nz.joint_offset_rad)
+        if problem.estimate_hand_eye:
+            sigmas[-1] = HELD_OFFSET_SIGMA_RAD
+        graph.add(gtsam.PriorFactorVector(D(0), np.zeros(nq), gtsam.noiseModel.Diagonal.Sigmas(sigmas)))
+        init.insert(D(0), np.zeros(nq))
+    return X_init
+
+
+def add_view(
+    graph: gtsam.NonlinearFactorGraph,
+    init: gtsam.Values,
+    i: int,
+    v: View,
+    problem: Problem,
+    T_base_placement: np.ndarray,
+    X_init: gtsam.Pose3,
+) -> None:
+    """View ``i``'s flange from forward kinematics (through the joint offsets when estimated) and,
+    when it has camera data, its camera tied to flange * hand-eye."""
+    noise = gaussian(v.cov_flange)
+    if problem.kinematics is not None:
+        key_p = None if v.placement == 0 else P(v.placement)
+        graph.add(joint_offset_factor(F(i), D(0), problem.kinematics, v.q_measured, noise, problem.flange_frame, key_p))
+    elif v.placement == 0:
+        graph.add(gtsam.PriorFactorPose3(F(i), to_pose3(v.T_base_flange), noise))
+    else:
+        graph.add(gtsam.BetweenFactorPose3(P(v.placement), F(i), to_pose3(v.T_base_flange), noise))
+    T_flange0 = T_base_placement @ v.T_base_flange
+    init.insert(F(i), to_pose3(T_flange0))
+    if v.has_camera:
+        graph.add(composed_pose_factor(F(i), X(0), C(i), _TIE))
+        init.insert(C(i), to_pose3(T_flange0 @ from_pose3(X_init)))
+
+
+def edge_factor(e: Edge, config: GraphConfig) -> gtsam.NonlinearFactor:
+    """A scan-to-scan edge ``C(i)^-1 C(j) = T_ci_cj`` with its information, under the robust kernel."""
+    nz = config.noise
+    noise = robust(
+        gtsam.noiseModel.Gaussian.Information(np.asarray(e.information, dtype=np.float64)),
+        nz.edge_kernel,
+        nz.edge_kernel_k,
+    )
+    return gtsam.BetweenFactorPose3(C(e.i), C(e.j), to_pose3(e.T_ci_cj), noise)
 
 
 def hand_eye_prior_cov(problem: Problem, config: GraphConfig) -> np.ndarray:
@@ -351,9 +415,9 @@ def _read_solution(problem, config, graph, result, marginals, index, optimizer, 
     edge_res, edge_w = [], []
     for e in problem.edges:
         T_pred = inv(T_cam[e.i]) @ T_cam[e.j]
-        D = inv(e.T_ci_cj) @ T_pred
-        xi = log_se3(D)
-        edge_res.append((float(np.linalg.norm(D[:3, 3])), float(np.linalg.norm(xi[:3]))))
+        dT = inv(e.T_ci_cj) @ T_pred
+        xi = log_se3(dT)
+        edge_res.append((float(np.linalg.norm(dT[:3, 3])), float(np.linalg.norm(xi[:3]))))
         # robust weight: the whitened error through the kernel
         w_err = float(np.sqrt(xi @ e.information @ xi))
         edge_w.append(_kernel_weight(config.noise.edge_kernel, config.noise.edge_kernel_k, w_err))
@@ -364,8 +428,8 @@ def _read_solution(problem, config, graph, result, marginals, index, optimizer, 
     ]
     T_flange = tuple(from_pose3(result.atPose3(F(i))) for i in range(n))
     for i, v in enumerate(problem.views):
-        D = inv(placements[v.placement] @ v.T_base_flange) @ T_flange[i]
-        fk_res.append((float(np.linalg.norm(D[:3, 3])), float(np.linalg.norm(log_se3(D)[:3]))))
+        dT = inv(placements[v.placement] @ v.T_base_flange) @ T_flange[i]
+        fk_res.append((float(np.linalg.norm(dT[:3, 3])), float(np.linalg.norm(log_se3(dT)[:3]))))
 
     prior = hand_eye_prior_cov(problem, config)
     return Solution(
@@ -387,6 +451,8 @@ def _read_solution(problem, config, graph, result, marginals, index, optimizer, 
         iterations=int(optimizer.iterations()),
         final_error=float(graph.error(result)),
         solve_s=solve_s,
+        joint_offsets=result.atVector(D(0)) if result.exists(D(0)) else None,
+        cov_joint_offsets=marginals.marginalCovariance(D(0)) if result.exists(D(0)) else None,
         hand_eye_prior_cov=prior,
     )
 

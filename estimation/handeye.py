@@ -63,6 +63,7 @@ class HandEyeResult:
         fk_residual: per view how far the flange moved from its FK prior (m, rad).
         edge_residual, edge_weight: per scan edge (targetless): residual (m, rad) and robust weight.
         solve_s, iterations: the graph solve.
+        joint_offsets: (n,) the arm's estimated zero offsets (reading minus truth), rad, when estimated.
     """
 
     T_flange_camera: np.ndarray
@@ -79,6 +80,7 @@ class HandEyeResult:
     edge_weight: tuple[float, ...]
     solve_s: float
     iterations: int
+    joint_offsets: np.ndarray | None = None
 
     def to_dict(self) -> dict:
         """A JSON-ready summary."""
@@ -97,11 +99,16 @@ class HandEyeResult:
             "edge_weight": list(self.edge_weight),
             "solve_s": self.solve_s,
             "iterations": self.iterations,
+            "joint_offsets_deg": None if self.joint_offsets is None else np.degrees(self.joint_offsets).tolist(),
         }
 
 
-def _views(T_base_flange, cov_flange, board, tracker, has_camera, placement) -> tuple[View, ...]:
+def _views(T_base_flange, cov_flange, board, tracker, has_camera, placement, Q=None) -> tuple[View, ...]:
     n = len(T_base_flange)
+    if Q is not None:
+        Q = np.asarray(Q, dtype=np.float64)
+        if Q.ndim != 2 or len(Q) != n:
+            raise InputError(f"joint_readings must be (K={n}, n), got {Q.shape}")
     views = []
     for i in range(n):
         uv = ids = None
@@ -124,6 +131,7 @@ def _views(T_base_flange, cov_flange, board, tracker, has_camera, placement) -> 
                 T_tracker_board=None if tracker is None else tracker.T_tracker_board[i],
                 has_camera=has_camera[i] or uv is not None,
                 placement=int(placement[i]),
+                q_measured=None if Q is None else Q[i],
             )
         )
     return tuple(views)
@@ -150,6 +158,8 @@ def solve_hand_eye(
     placement: Sequence[int] | None = None,
     T_base_placement: Sequence[np.ndarray] = (),
     config: CalibrationConfig | None = None,
+    joint_readings: np.ndarray | None = None,
+    kinematics=None,
 ) -> HandEyeResult:
     """Calibrate the hand-eye from flange poses and whatever observations there are.
 
@@ -164,6 +174,9 @@ def solve_hand_eye(
         placement, T_base_placement: base placement of each view and the placements' poses
             (``T_base0_basek``, k >= 1) when the mobile base moved; default: one placement.
         config: the graph and the observability verdict.
+        joint_readings, kinematics: (K, n) the joint readings behind ``T_base_flange`` and the robot
+            model they went through: with both, the per-joint zero offsets are unknowns of the graph
+            (``config.graph.noise.joint_offset_rad`` prior) instead of error the views average out.
 
     Raises:
         NotEnoughViewsError: fewer than 3 views.
@@ -181,7 +194,9 @@ def solve_hand_eye(
         in_edge = {k for e in edges for k in (e.i, e.j)}
         has_camera = [i in in_edge for i in range(n)]
     placement = np.zeros(n, dtype=int) if placement is None else np.asarray(placement, dtype=int)
-    views = _views(T_base_flange, cov_flange, board, tracker, has_camera, placement)
+    if (joint_readings is None) != (kinematics is None):
+        raise InputError("joint_readings and kinematics go together (both or neither)")
+    views = _views(T_base_flange, cov_flange, board, tracker, has_camera, placement, joint_readings)
     X_init = closed_form_init(views, board) if board is not None else None
     markers = _marker_init(views, tracker, board, X_init) if tracker is not None else (None, None)
     problem = Problem(
@@ -194,6 +209,7 @@ def solve_hand_eye(
         T_board_marker_nominal=markers[1],
         T_flange_camera_init=X_init,
         T_base_placement_init=tuple(T_base_placement),
+        kinematics=kinematics,
     )
     sol = solve(problem, config.graph)
     mode = "+".join(
@@ -244,6 +260,7 @@ def calibrate_hand_eye(recording, robot, config: CalibrationConfig | None = None
 
     config = config or CalibrationConfig()
     s = load_session(recording, robot, config.graph.noise.encoder_sigma_rad, board=True, clouds=False)
+    kin = s.joint_model(robot, config.estimate_joint_offsets)
     if s.has_board:
         board = BoardObservations(s.board_points, s.intrinsics, s.corners_uv)
         tracker = TrackerObservations(s.T_tracker_marker, s.T_tracker_board) if s.has_tracker else None
@@ -256,6 +273,7 @@ def calibrate_hand_eye(recording, robot, config: CalibrationConfig | None = None
             placement=s.placement,
             T_base_placement=s.T_base_placement,
             config=config,
+            **kin,
         )
     s = load_session(recording, robot, config.graph.noise.encoder_sigma_rad, board=False, clouds=True)
     a = align_scans(
@@ -267,6 +285,7 @@ def calibrate_hand_eye(recording, robot, config: CalibrationConfig | None = None
         placement=s.placement,
         T_base_placement=s.T_base_placement,
         intrinsics=s.intrinsics + s.image_size,
+        **kin,
     )
     return targetless_result(a, s.T_base_flange, config)
 
@@ -291,6 +310,7 @@ def targetless_result(a, T_base_flange, config: CalibrationConfig) -> HandEyeRes
         edge_weight=a.edge_weight,
         solve_s=a.solve_s,
         iterations=-1,
+        joint_offsets=a.joint_offsets,
     )
 
 
@@ -316,4 +336,5 @@ def _result(sol: Solution, views: Sequence[View], config: CalibrationConfig, mod
         edge_weight=sol.edge_weight,
         solve_s=sol.solve_s,
         iterations=sol.iterations,
+        joint_offsets=sol.joint_offsets,
     )

@@ -59,10 +59,8 @@ class ScanSet:
         intrinsics: Sequence[float] | None = None,
     ):
         import open3d as o3d
-        from kiss_icp.voxelization import voxel_down_sample
 
         self.config = config or IcpConfig()
-        c = self.config
         self._o3d = o3d
         self.coarse: list[np.ndarray] = []  # KISS-ICP source, ~1.5 voxels apart
         self.fine: list = []  # Open3D target with normals, refine_voxel_m apart
@@ -71,27 +69,37 @@ class ScanSet:
         self.intrinsics = None if intrinsics is None else tuple(float(v) for v in intrinsics)
         if self.intrinsics is not None and len(self.intrinsics) != 6:
             raise RegistrationError(f"intrinsics must be (fx, fy, cx, cy, width, height), got {intrinsics}")
-        for k, pts in enumerate(clouds_camera):
-            pts = np.asarray(pts, dtype=np.float64)
-            if pts.ndim != 2 or pts.shape[1] != 3:
-                raise RegistrationError(f"cloud {k} must be (N, 3), got {pts.shape}")
-            r = np.linalg.norm(pts, axis=1)
-            pts = pts[np.isfinite(r) & (r >= c.min_range_m) & (r <= c.max_range_m)]
-            if len(pts) < c.min_points:
-                raise RegistrationError(f"cloud {k} has {len(pts)} points in range, need >= {c.min_points}")
-            fine = voxel_down_sample(pts, c.refine_voxel_m)
-            self.coarse.append(voxel_down_sample(fine, 1.5 * c.voxel_m))
-            p = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(fine))
-            p.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=c.normal_radius_m, max_nn=c.normal_max_nn))
-            p.orient_normals_towards_camera_location(np.zeros(3))
-            self.fine.append(p)
-            src = p.voxel_down_sample(c.refine_source_voxel_m)  # normals averaged per voxel
-            src.normalize_normals()
-            self.source.append(src)
-            if self.intrinsics is not None:
-                self.zbuffer.append(self._zbuffer(pts))
         self._maps: dict[int, object] = {}
         self._trees: dict[int, object] = {}
+        for pts in clouds_camera:
+            self.add(pts)
+
+    def add(self, points_camera: np.ndarray) -> int:
+        """Preprocess one more scan ((N, 3) in its camera frame, metres); returns its index."""
+        o3d = self._o3d
+        from kiss_icp.voxelization import voxel_down_sample
+
+        c = self.config
+        k = len(self.fine)
+        pts = np.asarray(points_camera, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise RegistrationError(f"cloud {k} must be (N, 3), got {pts.shape}")
+        r = np.linalg.norm(pts, axis=1)
+        pts = pts[np.isfinite(r) & (r >= c.min_range_m) & (r <= c.max_range_m)]
+        if len(pts) < c.min_points:
+            raise RegistrationError(f"cloud {k} has {len(pts)} points in range, need >= {c.min_points}")
+        fine = voxel_down_sample(pts, c.refine_voxel_m)
+        self.coarse.append(voxel_down_sample(fine, 1.5 * c.voxel_m))
+        p = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(fine))
+        p.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=c.normal_radius_m, max_nn=c.normal_max_nn))
+        p.orient_normals_towards_camera_location(np.zeros(3))
+        self.fine.append(p)
+        src = p.voxel_down_sample(c.refine_source_voxel_m)  # normals averaged per voxel
+        src.normalize_normals()
+        self.source.append(src)
+        if self.intrinsics is not None:
+            self.zbuffer.append(self._zbuffer(pts))
+        return k
 
     def __len__(self) -> int:
         return len(self.fine)

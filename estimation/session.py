@@ -45,6 +45,16 @@ class SessionData:
     T_tracker_marker: tuple[np.ndarray | None, ...]
     T_tracker_board: tuple[np.ndarray | None, ...]
     clouds_camera: tuple[np.ndarray, ...]
+    q_measured: np.ndarray | None = None  # (K, n) the joint readings behind T_base_flange
+    flange_frame: str = "flange"
+
+    def joint_model(self, robot, enabled: bool) -> dict:
+        """``joint_readings``/``kinematics`` arguments that make the graph estimate the joint offsets
+        (empty when not ``enabled``, or when the flange is not the robot's ``flange`` frame, which
+        the offsets' factor works on)."""
+        if not enabled or self.q_measured is None or self.flange_frame != "flange":
+            return {}
+        return {"joint_readings": self.q_measured, "kinematics": robot}
 
     @property
     def has_board(self) -> bool:
@@ -124,4 +134,6 @@ def load_session(recording, robot, sigma_q_rad: float, board: bool = True, cloud
         marker,
         tboard,
         cl,
+        Q,
+        flange,
     )

@@ -23,6 +23,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--encoder-sigma-deg", type=float, default=0.1, help="joint-encoder noise, deg")
     parser.add_argument("--voxel-mm", type=float, default=2.0, help="voxel of the fused cloud, mm (0: none)")
     parser.add_argument("--fixed-hand-eye", action="store_true", help="hold the hand-eye at its prior")
+    parser.add_argument(
+        "--no-joint-offsets", action="store_true", help="do not estimate the arm's per-joint zero offsets"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -50,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
         graph=GraphConfig(noise=NoiseConfig(encoder_sigma_rad=math.radians(args.encoder_sigma_deg))),
         fused_voxel_m=args.voxel_mm * 1e-3,
         estimate_hand_eye=not args.fixed_hand_eye,
+        estimate_joint_offsets=not args.no_joint_offsets,
     )
     rec = read_recording(args.recording)
     robot = load_robot(rec.meta.robot)

@@ -29,10 +29,19 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--projected", action="store_true", help="board corners projected + noise, not rendered + detected"
     )
     parser.add_argument(
-        "--joint-offset-deg", type=float, default=0.1, help="alignment: std of the arm's joint zero offsets, degrees"
+        "--joint-offset-deg", type=float, default=0.06, help="alignment: std of the arm's joint zero offsets, deg"
+    )
+    parser.add_argument("--encoder-deg", type=float, default=0.05, help="alignment: encoder noise, deg")
+    parser.add_argument(
+        "--link-mm", type=float, default=0.4, help="alignment: std of the true arm's joint-origin displacements, mm"
+    )
+    parser.add_argument(
+        "--link-tilt-deg", type=float, default=0.03, help="alignment: std of the true arm's joint-origin tilts, deg"
     )
     parser.add_argument("--skip-real", action="store_true", help="leave out the real data sets")
     parser.add_argument("--skip-sim", action="store_true", help="leave out the simulated sessions")
+    parser.add_argument("--skip-calibration", action="store_true", help="leave out the simulated board calibration")
+    parser.add_argument("--tracker-trials", type=int, default=5, help="simulated tracker recordings (0: none)")
 
 
 def _stats(errors: list[tuple[float, float]]) -> dict:
@@ -117,17 +126,18 @@ def _surface_distance(scene, points: np.ndarray) -> float:
     return float(np.mean(d))
 
 
-def alignment(robot, trials: int, seed: int, joint_offset_deg: float = 0.1) -> dict:
+def alignment(robot, trials: int, seed: int, errors=None) -> dict:
     from tqdm import tqdm
 
-    from estimation.align import align_scans, fuse
+    from estimation.align import IncrementalAlignment, align_scans, fuse
     from estimation.baselines import multiway_registration
     from estimation.config import AlignmentConfig
     from estimation.icp import ScanSet
     from estimation.kinematics import flange_poses
     from estimation.poses import exp_se3, inv, pose_error
-    from tools.sim_estimation import scan_session
+    from tools.sim_estimation import FaultyScans, KinematicErrors, scan_session
 
+    errors = errors or KinematicErrors()
     cfg = AlignmentConfig()
     sigma_q = cfg.graph.noise.encoder_sigma_rad
     rows: dict[str, list] = {
@@ -151,27 +161,38 @@ def alignment(robot, trials: int, seed: int, joint_offset_deg: float = 0.1) -> d
             "mw_ratio",
             "mw_s",
             "weight_corrupt",
-            "nsig",
+            "ratio_shape",
+            "plain_cam",
+            "plain_ratio",
+            "oracle_cam",
+            "oracle_ratio",
+            "inc_s",
+            "inc_update_s",
+            "inc_cam",
+            "inc_vs_batch",
         )
     }
     T_err = exp_se3(np.r_[0, 0, 0, 0.05, 0, 0])  # 5 cm along x
+
+    def worst(T_est, T_true) -> tuple[float, float]:
+        e = [pose_error(a, b) for a, b in zip(T_est, T_true, strict=True)]
+        return max(x[0] for x in e), max(x[1] for x in e)
+
     for k in tqdm(range(trials), desc="alignment", leave=False):
-        s = scan_session(robot, n_views=5, sigma_px=0.1, joint_offset_sigma_rad=joint_offset_deg * DEG, seed=seed + k)
+        s = scan_session(robot, n_views=5, sigma_px=0.1, errors=errors, seed=seed + k)
         T, cov = flange_poses(robot, s.Q_measured, sigma_q)
-        T_true_f = robot.fk_batch(s.Q_true, "flange")
-        rows["kin"] += [pose_error(a, b) for a, b in zip(T, T_true_f, strict=True)]
+        rows["kin"] += [pose_error(a, b) for a, b in zip(T, s.T_base_flange_true, strict=True)]
         seeds = [t @ s.T_flange_camera_nominal for t in T]
         rows["seed"] += [pose_error(a, b) for a, b in zip(seeds, s.T_base_camera_true, strict=True)]
-        res = align_scans(s.clouds_camera, T, cov, s.T_flange_camera_nominal, cfg, intrinsics=s.intrinsics)
-        rows["total_s"].append(res.total_s)
+        t0 = time.perf_counter()
+        scans = ScanSet(s.clouds_camera, cfg.icp, s.intrinsics)
+        prep_s = time.perf_counter() - t0
+        kw = dict(scans=scans, intrinsics=s.intrinsics, joint_readings=s.Q_measured, kinematics=robot)
+        res = align_scans(s.clouds_camera, T, cov, s.T_flange_camera_nominal, cfg, **kw)
+        rows["total_s"].append(prep_s + res.total_s)
         rows["solve_s"].append(res.solve_s)
-        rows["icp_s"].append(res.icp_s)
-        rows["cam"].append(
-            max(
-                (pose_error(a, b) for a, b in zip(res.T_base_camera, s.T_base_camera_true, strict=True)),
-                key=lambda e: e[0],
-            )
-        )
+        rows["icp_s"].append(prep_s + res.icp_s)
+        rows["cam"].append(worst(res.T_base_camera, s.T_base_camera_true))
         rows["rel"] += [
             pose_error(inv(res.T_base_camera[0]) @ a, inv(s.T_base_camera_true[0]) @ b)
             for a, b in zip(res.T_base_camera[1:], s.T_base_camera_true[1:], strict=True)
@@ -183,15 +204,42 @@ def alignment(robot, trials: int, seed: int, joint_offset_deg: float = 0.1) -> d
         rows["d_est"].append(d_est)
         rows["d_seed"].append(_surface_distance(s.scene, fuse(s.clouds_camera, seeds, cfg.fused_voxel_m)))
         rows["ratio"].append(d_est / d_true)
+        # what the alignment itself controls: the fused cloud after one global rigid correction
+        G = _mean_pose(np.array([a @ inv(b) for a, b in zip(s.T_base_camera_true, res.T_base_camera, strict=True)]))
+        rows["ratio_shape"].append(
+            _surface_distance(s.scene, fuse(s.clouds_camera, [G @ t for t in res.T_base_camera], cfg.fused_voxel_m))
+            / d_true
+        )
+        # the same graph with the joint offsets left out (kinematic errors treated as independent noise)
+        plain = align_scans(
+            s.clouds_camera, T, cov, s.T_flange_camera_nominal, cfg, scans=scans, intrinsics=s.intrinsics
+        )
+        rows["plain_cam"].append(worst(plain.T_base_camera, s.T_base_camera_true))
+        rows["plain_ratio"].append(_surface_distance(s.scene, plain.fused) / d_true)
+        # the floor: perfect scan edges (the true relative poses), the same kinematics
+        oracle = _oracle(robot, s, T, cov, cfg)
+        rows["oracle_cam"].append(worst(oracle, s.T_base_camera_true))
+        rows["oracle_ratio"].append(
+            _surface_distance(s.scene, fuse(s.clouds_camera, oracle, cfg.fused_voxel_m)) / d_true
+        )
+        # views one by one (iSAM2) against the batch solve
+        t0 = time.perf_counter()
+        inc = IncrementalAlignment(s.T_flange_camera_nominal, cfg, intrinsics=s.intrinsics, kinematics=robot)
+        upd = [inc.add_view(s.clouds_camera[i], T[i], cov[i], s.Q_measured[i]).update_s for i in range(len(T))]
+        rows["inc_s"].append(time.perf_counter() - t0)
+        rows["inc_update_s"] += upd
+        rows["inc_cam"].append(worst(inc.estimate.T_base_camera, s.T_base_camera_true))
+        rows["inc_vs_batch"].append(worst(inc.estimate.T_base_camera, res.T_base_camera))
         # robustness: the same scans, one edge corrupted by 5 cm
-        scans = ScanSet(s.clouds_camera, cfg.icp, s.intrinsics)
-        base = align_scans(s.clouds_camera, T, cov, s.T_flange_camera_nominal, cfg, scans=scans)
         bad = align_scans(
-            s.clouds_camera, T, cov, s.T_flange_camera_nominal, cfg, scans=scans, corrupt_edge=(0, 1, T_err)
+            s.clouds_camera,
+            T,
+            cov,
+            s.T_flange_camera_nominal,
+            cfg,
+            **{**kw, "scans": FaultyScans(scans, (0, 1), T_err)},
         )
-        rows["robust"].append(
-            max(pose_error(a, b)[0] for a, b in zip(base.T_base_camera, bad.T_base_camera, strict=True))
-        )
+        rows["robust"].append(worst(res.T_base_camera, bad.T_base_camera)[0])
         if (0, 1) in bad.edges:
             rows["weight_corrupt"].append(bad.edge_weight[bad.edges.index((0, 1))])
         # Open3D multiway registration from the same seeds (its first camera stays at its seed)
@@ -212,9 +260,16 @@ def alignment(robot, trials: int, seed: int, joint_offset_deg: float = 0.1) -> d
         "trials": trials,
         "views": 5,
         "blensor_sigma_px": 0.1,
+        "simulated_kinematic_errors": {
+            "joint_offset_deg": float(np.degrees(errors.joint_offset_sigma_rad)),
+            "encoder_noise_deg": float(np.degrees(errors.encoder_noise_rad)),
+            "link_displacement_mm": 1e3 * errors.link_trans_sigma_m,
+            "link_tilt_deg": float(np.degrees(errors.link_rot_sigma_rad)),
+        },
         "kinematic_error_per_view": _stats(rows["kin"]),
         "seed_camera_error_per_view": _stats(rows["seed"]),
         "camera_error_worst_view": cam,
+        "camera_error_note": "worst view's translation and worst view's rotation (each the max over the 5 views)",
         "camera_error_relative_to_view0": _stats(rows["rel"]),
         "targetless_hand_eye_error": he,
         "fused_distance_mm": {
@@ -223,6 +278,23 @@ def alignment(robot, trials: int, seed: int, joint_offset_deg: float = 0.1) -> d
             "fk_seed_median": 1e3 * med("d_seed"),
             "ratio_median": med("ratio"),
             "ratio_max": float(np.max(rows["ratio"])),
+            "ratio_after_one_global_rigid_correction_median": med("ratio_shape"),
+        },
+        "without_joint_offsets": {
+            "camera_error_worst_view": _stats(rows["plain_cam"]),
+            "fused_ratio_median": med("plain_ratio"),
+        },
+        "floor_true_relative_poses": {
+            "what": "the same graph and kinematics with perfect scan edges (the true relative camera poses): "
+            "the absolute error no scan alignment can remove, the kinematics' common error",
+            "camera_error_worst_view": _stats(rows["oracle_cam"]),
+            "fused_ratio_median": med("oracle_ratio"),
+        },
+        "incremental_isam2": {
+            "camera_error_worst_view": _stats(rows["inc_cam"]),
+            "vs_batch_worst_view": _stats(rows["inc_vs_batch"]),
+            "time_s_median": med("inc_s"),
+            "update_s_median": med("inc_update_s"),
         },
         "corrupted_edge_5cm": {
             "max_camera_shift_mm_median": 1e3 * med("robust"),
@@ -251,6 +323,84 @@ def alignment(robot, trials: int, seed: int, joint_offset_deg: float = 0.1) -> d
             "graph_solve_le_0.2s": med("solve_s") <= 0.2,
         },
     }
+
+
+def tracker(robot, trials: int, seed: int, joint_offset_deg: float = 0.2) -> dict:
+    """The paper's set-up end to end: ``activepick scan --sim --board --tracker``, then ``activepick
+    calibrate REC`` (board corners + tracked flange-marker and board poses), against the truth; and
+    the same recordings calibrated from the board alone."""
+    import contextlib
+    import io
+    import json
+    import tempfile
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from estimation.config import CalibrationConfig, GraphConfig, NoiseConfig
+    from estimation.handeye import BoardObservations, solve_hand_eye
+    from estimation.poses import pose_error
+    from estimation.session import load_session
+    from perception.recording import read_recording, read_truth
+    from tools.cli import main
+
+    rows: dict[str, list] = {"tracker": [], "board": [], "board_plain": [], "cal_s": [], "kin": []}
+    cfg = CalibrationConfig(graph=GraphConfig(noise=NoiseConfig(corner_sigma_px=0.2)))
+    for k in tqdm(range(trials), desc="tracker", leave=False):
+        with tempfile.TemporaryDirectory() as d:
+            rec_dir, out = Path(d) / "rec", Path(d) / "cal.json"
+            scan = ["scan", "--sim", "--board", "--tracker", "--views", "12", "--out", str(rec_dir)]
+            scan += ["--seed", str(seed + k), "--joint-offset-deg", str(joint_offset_deg)]
+            with contextlib.redirect_stdout(io.StringIO()):
+                if main(scan) != 0:
+                    raise RuntimeError(f"activepick {' '.join(scan)} failed")
+                t0 = time.perf_counter()
+                if main(["calibrate", str(rec_dir), "--json", str(out)]) != 0:
+                    raise RuntimeError(f"activepick calibrate {rec_dir} failed")
+                rows["cal_s"].append(time.perf_counter() - t0)
+            cal = json.loads(out.read_text())
+            truth = read_truth(rec_dir)
+            X_true = np.array(truth["T_flange_camera"])
+            if cal["mode"] != "board+tracker":
+                raise RuntimeError(f"calibrate used mode {cal['mode']!r} on a board+tracker recording")
+            rows["tracker"].append(pose_error(np.array(cal["T_flange_camera"]), X_true))
+            rec = read_recording(rec_dir)
+            s = load_session(rec, robot, cfg.graph.noise.encoder_sigma_rad, board=True)
+            rows["kin"] += [
+                pose_error(a, np.array(f["T_base_flange"]))
+                for a, f in zip(s.T_base_flange, truth["frames"], strict=True)
+            ]
+            board = BoardObservations(s.board_points, s.intrinsics, s.corners_uv)
+            args = (s.T_base_flange, s.cov_flange, s.T_flange_camera_nominal)
+            res = solve_hand_eye(*args, board=board, config=cfg, **s.joint_model(robot, True))
+            rows["board"].append(pose_error(res.T_flange_camera, X_true))
+            res = solve_hand_eye(*args, board=board, config=cfg)
+            rows["board_plain"].append(pose_error(res.T_flange_camera, X_true))
+    return {
+        "trials": trials,
+        "views": 12,
+        "recording": f"activepick scan --sim --board --tracker --views 12 --joint-offset-deg {joint_offset_deg}",
+        "kinematic_error_per_view": _stats(rows["kin"]),
+        "board_and_tracker_via_cli": _stats(rows["tracker"]),
+        "board_only_same_recordings": _stats(rows["board"]),
+        "board_only_without_joint_offsets": _stats(rows["board_plain"]),
+        "note": "calibrate estimates the joint zero offsets (default); board-only runs the same graph without "
+        "the tracker samples",
+        "calibrate_cli_s_median": float(np.median(rows["cal_s"])),
+    }
+
+
+def _oracle(robot, s, T, cov, cfg) -> tuple[np.ndarray, ...]:
+    """Camera poses of the graph given perfect scan edges (the true relative poses, very stiff)."""
+    from estimation.graph import Edge, Problem, View, solve
+    from estimation.poses import inv
+
+    Tc = s.T_base_camera_true
+    n = len(Tc)
+    edges = tuple(Edge(i, j, inv(Tc[i]) @ Tc[j], np.eye(6) * 1e10) for i in range(n) for j in range(i + 1, n))
+    views = tuple(View(T_base_flange=T[i], cov_flange=cov[i], q_measured=s.Q_measured[i]) for i in range(n))
+    problem = Problem(views=views, T_flange_camera_nominal=s.T_flange_camera_nominal, edges=edges, kinematics=robot)
+    return solve(problem, cfg.graph).T_base_camera
 
 
 def _mean_pose(T: np.ndarray) -> np.ndarray:
@@ -365,6 +515,36 @@ def eth(seed: int, n_fit: int = 400) -> dict:
     T_bh0[ok0] = hand.interpolate(t_zero[ok0])
     fit0, held0 = fit[ok0[fit]], held[ok0[held]]
     X_park0 = opencv_hand_eye(T_bh0[fit0], T_ct[fit0], "park")
+
+    def graph_x(which, rot_rad, trans_m):
+        v = tuple(View(T_base_flange=T_bh[i], cov_flange=cov, T_camera_board=T_ct[i]) for i in which)
+        c = GraphConfig(noise=NoiseConfig(target_pose_rot_rad=rot_rad, target_pose_trans_m=trans_m))
+        return solve(Problem(views=v, T_flange_camera_nominal=X_park), c).T_flange_camera
+
+    # target-pose noise chosen by 5-fold cross-validation on the FIT samples only (score: log of the
+    # left-out fold's translation times rotation scatter, i.e. its generalised spread)
+    folds = np.array_split(rng.permutation(fit), 5)
+    scores = {}
+    for rot_deg in (0.1, 0.2, 0.3):
+        for trans_mm in (1.0, 2.0, 3.0):
+            sc = []
+            for f in folds:
+                sf = _scatter(implied(graph_x(np.setdiff1d(fit, f), rot_deg * DEG, trans_mm * 1e-3), f))
+                sc.append(np.log(sf["trans_rms_mm"]) + np.log(sf["rot_rms_deg"]))
+            scores[(rot_deg, trans_mm)] = float(np.mean(sc))
+    best = min(scores, key=scores.get)
+    X_cv = graph_x(fit, best[0] * DEG, best[1] * 1e-3)
+    # the floor: the hand-eye fitted to the held-out samples themselves (no method can spread them less)
+    floor = {m: _scatter(implied(x, held)) for m, x in (("park", opencv_hand_eye(T_bh[held], T_ct[held], "park")),)}
+    floor["graph"] = _scatter(implied(graph_x(held, 0.2 * DEG, 0.002), held))
+    sens = {}
+    for d_ms in (-3.0, 3.0):
+        tt = t + d_ms * 1e-3
+        okd = ok & (tt > hand.t_s[1]) & (tt < hand.t_s[-2])
+        Td = np.tile(np.eye(4), (len(t), 1, 1))
+        Td[okd] = hand.interpolate(tt[okd])
+        fd, hd = fit[okd[fit]], held[okd[held]]
+        sens[f"{d_ms:+.0f}ms"] = _scatter(Td[hd] @ opencv_hand_eye(Td[fd], T_ct[fd], "park") @ T_ct[hd])
     return {
         "samples": {"hand": len(hand.t_s), "target": len(eye.t_s), "fit": len(fit), "held_out": len(held)},
         "time_offset_s": offset,
@@ -376,6 +556,13 @@ def eth(seed: int, n_fit: int = 400) -> dict:
         "scatter_held_out": {"graph": _scatter(implied(X, held)), "park": _scatter(implied(X_park, held))},
         "scatter_fit": {"graph": _scatter(implied(X, fit)), "park": _scatter(implied(X_park, fit))},
         "park_without_time_offset_held_out": _scatter(T_bh0[held0] @ X_park0 @ T_ct[held0]),
+        "park_held_out_with_time_offset_moved": sens,
+        "graph_cross_validated_noise": {
+            "target_pose_sigma_deg_mm": list(best),
+            "scatter_held_out": _scatter(implied(X_cv, held)),
+            "cv_scores": {f"{r}deg/{t_}mm": v for (r, t_), v in scores.items()},
+        },
+        "held_out_floor_fitted_on_held_out": floor,
         "assumed": "hand 1 mm / 0.1 deg, target pose 2 mm / 0.2 deg; samples at below-median rotation speed",
         "targets": {
             "graph_scatter_below_park_trans": _scatter(implied(X, held))["trans_rms_mm"]
@@ -392,8 +579,19 @@ def run(args: argparse.Namespace) -> dict:
         from robot import load_robot
 
         robot = load_robot(args.robot)
-        out["calibration"] = calibration(robot, args.trials, args.seed, rendered=not args.projected)
-        out["alignment"] = alignment(robot, max(2, args.trials // 2), args.seed, args.joint_offset_deg)
+        if not args.skip_calibration:
+            out["calibration"] = calibration(robot, args.trials, args.seed, rendered=not args.projected)
+        if args.tracker_trials > 0:
+            out["tracker_calibration"] = tracker(robot, args.tracker_trials, args.seed)
+        from tools.sim_estimation import KinematicErrors
+
+        errors = KinematicErrors(
+            joint_offset_sigma_rad=args.joint_offset_deg * DEG,
+            encoder_noise_rad=args.encoder_deg * DEG,
+            link_trans_sigma_m=args.link_mm * 1e-3,
+            link_rot_sigma_rad=args.link_tilt_deg * DEG,
+        )
+        out["alignment"] = alignment(robot, max(2, args.trials // 2), args.seed, errors)
     if not args.skip_real:
         real = {}
         for name, fn in (("visp_franka", visp), ("eth_robot_arm", lambda: eth(args.seed))):

@@ -22,6 +22,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--encoder-sigma-deg", type=float, default=0.1, help="joint-encoder noise, deg")
     parser.add_argument("--corner-sigma-px", type=float, default=0.2, help="corner detection noise, px")
     parser.add_argument(
+        "--no-joint-offsets", action="store_true", help="do not estimate the arm's per-joint zero offsets"
+    )
+    parser.add_argument(
         "--allow-unobservable", action="store_true", help="report a not-observable hand-eye instead of failing"
     )
 
@@ -32,7 +35,11 @@ def build_config(args: argparse.Namespace):
     if args.encoder_sigma_deg <= 0 or args.corner_sigma_px <= 0:
         raise ToolError("--encoder-sigma-deg and --corner-sigma-px must be > 0")
     noise = NoiseConfig(encoder_sigma_rad=math.radians(args.encoder_sigma_deg), corner_sigma_px=args.corner_sigma_px)
-    return CalibrationConfig(graph=GraphConfig(noise=noise), raise_if_not_observable=not args.allow_unobservable)
+    return CalibrationConfig(
+        graph=GraphConfig(noise=noise),
+        raise_if_not_observable=not args.allow_unobservable,
+        estimate_joint_offsets=not args.no_joint_offsets,
+    )
 
 
 def run(args: argparse.Namespace) -> int:

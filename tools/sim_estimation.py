@@ -2,21 +2,76 @@
 
 Wiring only (tools/ joins the layers): views are drawn from random joint configurations whose camera
 looks at the target, the simulated arm reports noisy and offset encoder readings, the simulated
-camera renders from the TRUE flange pose through the TRUE hand-eye, and the truth is returned apart
-for the evaluation.
+camera renders from the TRUE flange pose (of a perturbed TRUE arm, :class:`KinematicErrors`)
+through the TRUE hand-eye, and the truth is returned apart for the evaluation. :class:`FaultyScans`
+injects a wrong scan registration for the robustness benchmark.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
 
 from estimation.factors import project
 from estimation.poses import inv, rotation_angle
 from tools.scan import perturbed_pose
 
 DEG = np.pi / 180.0
+
+
+class KinematicErrors(BaseModel):
+    """How the simulated arm's forward kinematics err: what a real arm's model gets wrong.
+
+    Systematic, drawn once a session: per-joint zero offsets (the encoder reads true + offset) and
+    the geometry of the TRUE arm (every joint origin and the flange moved and tilted from the
+    URDF's numbers, as a real arm's links are: a kinematic calibration of a real Gamma 1500 found
+    origin offsets of millimetres). Random, a reading: encoder noise. The estimators only ever see
+    the nominal model and the readings.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    joint_offset_sigma_rad: float = Field(0.06 * DEG, ge=0, description="std of each joint's zero offset, rad")
+    encoder_noise_rad: float = Field(0.05 * DEG, ge=0, description="std of the noise on each reading, rad")
+    link_trans_sigma_m: float = Field(
+        0.0004, ge=0, description="std (per axis) of each joint origin's and the flange's displacement, m"
+    )
+    link_rot_sigma_rad: float = Field(
+        0.03 * DEG, ge=0, description="std (per axis) of each joint origin's and the flange's tilt, rad"
+    )
+
+
+def perturbed_robot(robot, trans_sigma_m: float, rot_sigma_rad: float, rng: np.random.Generator):
+    """A copy of ``robot`` whose joint placements and flange frame are moved and tilted at random.
+
+    The simulator's TRUE arm: the camera renders from its ``flange`` frame (only that frame and the
+    joints are perturbed), the estimators never see it.
+    """
+    import pinocchio as pin
+
+    from estimation.poses import exp_se3
+    from robot.model import RobotModel
+
+    model = pin.Model(robot.model)
+    D = [exp_se3(np.r_[rng.normal(0, rot_sigma_rad, 3), rng.normal(0, trans_sigma_m, 3)]) for _ in range(model.njoints)]
+    for j in range(1, model.njoints):
+        model.jointPlacements[j] = pin.SE3(model.jointPlacements[j].homogeneous @ D[j])
+    fid = robot.frame_id("flange")
+    flange = model.frames[fid]
+    flange.placement = pin.SE3(flange.placement.homogeneous @ D[0])
+    model.frames[fid] = flange
+    return RobotModel(
+        f"{robot.name} (perturbed)",
+        model,
+        robot.collision_model,
+        robot.visual_model,
+        acceleration_limits=np.array(robot.acceleration_limits),
+        urdf_path=robot.urdf_path,
+        gripper_opening_m=robot.gripper_opening_m,
+        max_gripper_opening_m=robot.max_gripper_opening_m,
+    )
 
 
 def view_configurations(
@@ -142,6 +197,32 @@ def board_session(
     return BoardSession(np.array(Q_meas), np.array(Q_true), tuple(uvs), pts, K, T_base_board, X_true, X_nom)
 
 
+class FaultyScans:
+    """A :class:`estimation.icp.ScanSet` whose registration of one pair comes out wrong by ``T_err``.
+
+    Fault injection for the robustness benchmark and tests: pass it as ``align_scans(scans=...)``.
+    The edge ``(i, j)`` (``T_ci_cj``, view j registered onto view i) is multiplied by ``T_err``
+    every time it is registered; everything else is the wrapped scan set's.
+    """
+
+    def __init__(self, scans, pair: tuple[int, int], T_err: np.ndarray):
+        self._scans = scans
+        self.pair = (int(pair[0]), int(pair[1]))
+        self.T_err = np.asarray(T_err, dtype=np.float64)
+
+    def __getattr__(self, name: str):
+        return getattr(self._scans, name)
+
+    def __len__(self) -> int:
+        return len(self._scans)
+
+    def register(self, source: int, target: int, T_target_source_init: np.ndarray):
+        r = self._scans.register(source, target, T_target_source_init)
+        if (target, source) != self.pair:
+            return r
+        return replace(r, T_target_source=r.T_target_source @ self.T_err)
+
+
 @dataclass(frozen=True)
 class ScanSession:
     """A simulated multi-view scan of a box of pipes: clouds, measured joints, truth, the scene."""
@@ -149,9 +230,11 @@ class ScanSession:
     clouds_camera: tuple[np.ndarray, ...]
     Q_measured: np.ndarray
     Q_true: np.ndarray
+    T_base_flange_true: np.ndarray  # (K, 4, 4) the TRUE arm's flange poses
     T_base_camera_true: tuple[np.ndarray, ...]
     T_flange_camera_true: np.ndarray
     T_flange_camera_nominal: np.ndarray
+    joint_offset_rad: np.ndarray  # the systematic zero offsets drawn (reading minus truth)
     scene: object  # perception.sim.scene.Scene
     intrinsics: tuple[float, float, float, float, int, int]  # fx, fy, cx, cy, width, height
 
@@ -159,30 +242,37 @@ class ScanSession:
 def scan_session(
     robot,
     n_views: int = 5,
-    encoder_noise_rad: float = 0.05 * DEG,
-    joint_offset_sigma_rad: float = 0.1 * DEG,
+    errors: KinematicErrors | None = None,
     sigma_px: float = 0.1,
     hand_eye_error: tuple[float, float] = (0.005, 2 * DEG),
     distance_m: tuple[float, float] = (0.35, 0.5),
     seed: int = 0,
 ) -> ScanSession:
-    """Depth views of a box of pipes from above, Blensor noise at ``sigma_px``, kinematic errors."""
+    """Depth views of a box of pipes from above, Blensor noise at ``sigma_px``, kinematic ``errors``.
+
+    The views are chosen, and the joints commanded and read, with the nominal ``robot``; the
+    camera renders from the flange of a perturbed TRUE arm (:func:`perturbed_robot`).
+    """
     from perception.depth import depth_to_cloud
     from perception.sim.camera_sim import SimulatedCamera
     from perception.sim.noise import NoiseConfig
     from perception.sim.scene import generate_scene
     from robot import SimulatedArm
 
+    errors = errors or KinematicErrors()
     rng = np.random.default_rng(seed)
     scene = generate_scene(seed=seed)
     X_nom = robot.T_flange_camera_nominal
     X_true = perturbed_pose(X_nom, *hand_eye_error, rng)
     centre = np.asarray(scene.box_center_base, dtype=np.float64).copy()
     Q_cmd = view_configurations(robot, X_true, centre, n_views, rng, distance_m=distance_m, max_off_axis_rad=5 * DEG)
-    offsets = rng.normal(0, joint_offset_sigma_rad, robot.nq)
-    arm = SimulatedArm(robot, encoder_noise_rad=encoder_noise_rad, joint_offset_rad=offsets, seed=seed + 1)
+    # drawn from their own stream: the same seed gives the same views whatever the error sizes
+    err_rng = np.random.default_rng([seed, 7])
+    offsets = err_rng.normal(0, errors.joint_offset_sigma_rad, robot.nq)
+    true_arm = perturbed_robot(robot, errors.link_trans_sigma_m, errors.link_rot_sigma_rad, err_rng)
+    arm = SimulatedArm(robot, encoder_noise_rad=errors.encoder_noise_rad, joint_offset_rad=offsets, seed=seed + 1)
     cam = SimulatedCamera(
-        scene, X_true, lambda: robot.fk(arm.true_q, "flange"), noise=NoiseConfig(sigma_px=sigma_px), seed=seed + 2
+        scene, X_true, lambda: true_arm.fk(arm.true_q, "flange"), noise=NoiseConfig(sigma_px=sigma_px), seed=seed + 2
     )
     clouds, Q_meas, Q_true, T_true = [], [], [], []
     for q in Q_cmd:
@@ -195,4 +285,16 @@ def scan_session(
     arm.close()
     i = cam.intrinsics
     K = (i.fx, i.fy, i.cx, i.cy, i.width, i.height)
-    return ScanSession(tuple(clouds), np.array(Q_meas), np.array(Q_true), tuple(T_true), X_true, X_nom, scene, K)
+    Q_true = np.array(Q_true)
+    return ScanSession(
+        tuple(clouds),
+        np.array(Q_meas),
+        Q_true,
+        true_arm.fk_batch(Q_true, "flange"),
+        tuple(T_true),
+        X_true,
+        X_nom,
+        offsets,
+        scene,
+        K,
+    )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -34,25 +35,78 @@ def test_calibrate_cli_on_a_board_recording(tmp_path) -> None:
     assert cal["observable"] and cal["mode"] == "board+tracker"
 
 
-@pytest.mark.slow
-def test_align_five_views_seeded_by_kinematics(cyton) -> None:
+@pytest.fixture(scope="module")
+def scan(cyton):
+    """A five-view scan with the default simulated kinematic errors, and its batch alignment."""
     from estimation.align import align_scans
+    from estimation.icp import ScanSet
     from estimation.kinematics import flange_poses
     from tools.sim_estimation import scan_session
 
     s = scan_session(cyton, n_views=5, seed=2)
     T, cov = flange_poses(cyton, s.Q_measured, math.radians(0.1))
-    res = align_scans(s.clouds_camera, T, cov, s.T_flange_camera_nominal, intrinsics=s.intrinsics)
+    scans = ScanSet(s.clouds_camera, intrinsics=s.intrinsics)
+    kw = dict(scans=scans, intrinsics=s.intrinsics, joint_readings=s.Q_measured, kinematics=cyton)
+    res = align_scans(s.clouds_camera, T, cov, s.T_flange_camera_nominal, **kw)
+    return SimpleNamespace(s=s, T=T, cov=cov, scans=scans, kw=kw, res=res)
+
+
+@pytest.mark.slow
+def test_simulated_kinematic_error_has_the_issue_size(scan) -> None:
+    s, T = scan.s, scan.T
+    err = np.array([pose_error(a, b) for a, b in zip(T, s.T_base_flange_true, strict=True)])
+    # ~1.5 mm and 0.25 deg a view (joint offsets, encoder noise, link geometry of the true arm)
+    assert 0.7e-3 < np.median(err[:, 0]) < 3e-3
+    assert 0.1 < math.degrees(np.median(err[:, 1])) < 0.5
+
+
+@pytest.mark.slow
+def test_align_five_views_seeded_by_kinematics(scan) -> None:
+    s, T, res = scan.s, scan.T, scan.res
     seed_err = max(
         pose_error(t @ s.T_flange_camera_nominal, tt)[0] for t, tt in zip(T, s.T_base_camera_true, strict=True)
     )
     err = [pose_error(a, b) for a, b in zip(res.T_base_camera, s.T_base_camera_true, strict=True)]
     assert seed_err > 4e-3  # the nominal hand-eye puts the seeds ~5 mm off
-    assert max(e[0] for e in err) < 2e-3 and math.degrees(max(e[1] for e in err)) < 0.3
+    # absolute poses: no better than the kinematics' common error allows (~2 mm, 0.3 deg here)
+    assert max(e[0] for e in err) < 3e-3 and math.degrees(max(e[1] for e in err)) < 0.4
     rel = [
         pose_error(inv(res.T_base_camera[0]) @ a, inv(s.T_base_camera_true[0]) @ b)
         for a, b in zip(res.T_base_camera[1:], s.T_base_camera_true[1:], strict=True)
     ]
-    assert max(e[0] for e in rel) < 1.5e-3
+    assert max(e[0] for e in rel) < 1.5e-3 and math.degrees(max(e[1] for e in rel)) < 0.15
     t, _ = pose_error(res.T_flange_camera, s.T_flange_camera_true)
     assert t < 3e-3 and res.observability.observable
+
+
+@pytest.mark.slow
+def test_one_edge_corrupted_by_5cm_moves_little(scan) -> None:
+    from estimation.align import align_scans
+    from estimation.poses import exp_se3
+    from tools.sim_estimation import FaultyScans
+
+    s, T, cov, res = scan.s, scan.T, scan.cov, scan.res
+    bad = align_scans(
+        s.clouds_camera,
+        T,
+        cov,
+        s.T_flange_camera_nominal,
+        **{**scan.kw, "scans": FaultyScans(scan.scans, (0, 1), exp_se3(np.r_[0, 0, 0, 0.05, 0, 0]))},
+    )
+    shift = max(pose_error(a, b)[0] for a, b in zip(res.T_base_camera, bad.T_base_camera, strict=True))
+    assert shift < 0.5e-3
+    assert bad.edge_weight[bad.edges.index((0, 1))] < 0.01  # the robust kernel all but drops it
+
+
+@pytest.mark.slow
+def test_incremental_alignment_agrees_with_batch(scan, cyton) -> None:
+    from estimation.align import IncrementalAlignment
+
+    s, T, cov, res = scan.s, scan.T, scan.cov, scan.res
+    inc = IncrementalAlignment(s.T_flange_camera_nominal, intrinsics=s.intrinsics, kinematics=cyton)
+    for k in range(len(T)):
+        est = inc.add_view(s.clouds_camera[k], T[k], cov[k], s.Q_measured[k])
+    # the edges differ (each registered once, from the estimate when its view came) but not by much
+    d = [pose_error(a, b) for a, b in zip(est.T_base_camera, res.T_base_camera, strict=True)]
+    assert max(e[0] for e in d) < 0.3e-3 and math.degrees(max(e[1] for e in d)) < 0.03
+    assert len(inc.fused()) > 1000
