@@ -52,7 +52,9 @@ class HandEyeResult:
     """The calibrated hand-eye, its uncertainty, and how well each view agrees.
 
     Attributes:
-        T_flange_camera: (4, 4) the estimate.
+        T_flange_camera: (4, 4) the estimate, relative to the flange where the last joint's ENCODER reads
+            zero: that joint's zero offset turns the flange exactly as a turn of the hand-eye would, so
+            no data separates them (:func:`estimation.kinematics.hand_eye_at_encoder_zero`).
         cov: (6, 6) marginal covariance, GTSAM tangent order [rotation; translation] (right perturbation).
         std_rot_rad, std_trans_m: (3,) standard deviations of that covariance.
         mode: "board", "tracker", "board+tracker" or "targetless".

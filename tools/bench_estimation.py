@@ -328,7 +328,12 @@ def alignment(robot, trials: int, seed: int, errors=None) -> dict:
 def tracker(robot, trials: int, seed: int, joint_offset_deg: float = 0.2) -> dict:
     """The paper's set-up end to end: ``activepick scan --sim --board --tracker``, then ``activepick
     calibrate REC`` (board corners + tracked flange-marker and board poses), against the truth; and
-    the same recordings calibrated from the board alone."""
+    the same recordings calibrated from the board alone.
+
+    The truth is the hand-eye at the wrist roll's encoder zero (``truth.json``'s
+    ``T_flange_camera_encoder_zero``): that joint's zero offset turns the flange exactly as a turn of
+    the hand-eye would, so no recording determines the hand-eye relative to the TRUE flange better
+    than that offset (the error against it is reported too)."""
     import contextlib
     import io
     import json
@@ -344,7 +349,7 @@ def tracker(robot, trials: int, seed: int, joint_offset_deg: float = 0.2) -> dic
     from perception.recording import read_recording, read_truth
     from tools.cli import main
 
-    rows: dict[str, list] = {"tracker": [], "board": [], "board_plain": [], "cal_s": [], "kin": []}
+    rows: dict[str, list] = {"tracker": [], "board": [], "board_plain": [], "cal_s": [], "kin": [], "raw": []}
     cfg = CalibrationConfig(graph=GraphConfig(noise=NoiseConfig(corner_sigma_px=0.2)))
     for k in tqdm(range(trials), desc="tracker", leave=False):
         with tempfile.TemporaryDirectory() as d:
@@ -360,10 +365,11 @@ def tracker(robot, trials: int, seed: int, joint_offset_deg: float = 0.2) -> dic
                 rows["cal_s"].append(time.perf_counter() - t0)
             cal = json.loads(out.read_text())
             truth = read_truth(rec_dir)
-            X_true = np.array(truth["T_flange_camera"])
+            X_true = np.array(truth["T_flange_camera_encoder_zero"])
             if cal["mode"] != "board+tracker":
                 raise RuntimeError(f"calibrate used mode {cal['mode']!r} on a board+tracker recording")
             rows["tracker"].append(pose_error(np.array(cal["T_flange_camera"]), X_true))
+            rows["raw"].append(pose_error(np.array(cal["T_flange_camera"]), np.array(truth["T_flange_camera"])))
             rec = read_recording(rec_dir)
             s = load_session(rec, robot, cfg.graph.noise.encoder_sigma_rad, board=True)
             rows["kin"] += [
@@ -384,8 +390,10 @@ def tracker(robot, trials: int, seed: int, joint_offset_deg: float = 0.2) -> dic
         "board_and_tracker_via_cli": _stats(rows["tracker"]),
         "board_only_same_recordings": _stats(rows["board"]),
         "board_only_without_joint_offsets": _stats(rows["board_plain"]),
+        "board_and_tracker_vs_true_flange": _stats(rows["raw"]),
         "note": "calibrate estimates the joint zero offsets (default); board-only runs the same graph without "
-        "the tracker samples",
+        "the tracker samples; errors are against the hand-eye at the wrist roll's encoder zero (vs_true_flange: "
+        "against the true flange, off by that joint's unobservable zero offset)",
         "calibrate_cli_s_median": float(np.median(rows["cal_s"])),
     }
 

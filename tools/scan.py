@@ -196,6 +196,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = build_config(args)
     from tqdm import tqdm
 
+    from estimation.kinematics import hand_eye_at_encoder_zero
     from perception.camera import Intrinsics
     from perception.recording import RecordingMeta, RecordingWriter, write_truth_image
     from perception.sim.board import Checkerboard
@@ -291,6 +292,9 @@ def run(args: argparse.Namespace) -> int:
             {
                 "seed": args.seed,
                 "T_flange_camera": X_true,
+                # what a calibration from the joint readings can determine (the wrist roll's zero
+                # offset is indistinguishable from a turn of the hand-eye): compare estimates to this
+                "T_flange_camera_encoder_zero": hand_eye_at_encoder_zero(robot, X_true, offsets),
                 "T_flange_camera_nominal": X_nominal,
                 "joint_offset_rad": offsets,
                 "encoder_noise_rad": cfg.encoder_noise_rad,

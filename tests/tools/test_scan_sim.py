@@ -1,6 +1,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from perception.recording import read_recording, read_truth, read_truth_image
 from tools.cli import main
@@ -94,3 +95,24 @@ def test_same_seed_same_recording(tmp_path):
     for fa, fb in zip(a.frames, b.frames, strict=True):
         np.testing.assert_array_equal(fa.load_depth(), fb.load_depth())
     assert read_truth(tmp_path / "a") == read_truth(tmp_path / "b")
+
+
+@pytest.mark.slow
+def test_board_recording_calibrates_to_the_encoder_zero_truth(tmp_path, cyton):
+    """`scan --sim --board` then `calibrate`: as accurate as the in-memory bench (0.1 deg, 0.8 mm), against
+    the hand-eye at the wrist roll's encoder zero. Against the true flange the error is that joint's
+    zero offset (here 0.40 deg, drawn by seed 3), which no recording can reveal."""
+    import json
+
+    from estimation.poses import pose_error
+
+    rec, out = tmp_path / "rec", tmp_path / "cal.json"
+    scan = ["scan", "--sim", "--board", "--views", "12", "--joint-offset-deg", "0.2", "--seed", "3", "--out", str(rec)]
+    assert main(scan) == 0
+    assert main(["calibrate", str(rec), "--json", str(out)]) == 0
+    truth, X = read_truth(rec), np.array(json.loads(out.read_text())["T_flange_camera"])
+    t, r = pose_error(X, np.array(truth["T_flange_camera_encoder_zero"]))
+    assert t < 0.8e-3 and r < math.radians(0.1)
+    d_last = abs(truth["joint_offset_rad"][-1])
+    assert d_last > math.radians(0.3)  # the case is one where the two truths differ plainly
+    assert abs(pose_error(X, np.array(truth["T_flange_camera"]))[1] - d_last) < math.radians(0.1)
