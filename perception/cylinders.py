@@ -196,6 +196,7 @@ def arc_coverage_deg(
     return float(runs.max() * bin_deg)
 
 
+_OFF_SURFACE_BANDS = 0.4  # see _consistent_extent
 _COS_TANGENT = np.cos(np.radians(60.0))
 _ARC_GAP_SPACINGS = 2.0  # neighbouring voxel centroids on a surface are up to ~1.5 voxel edges apart
 
@@ -331,9 +332,12 @@ def _largest_run(t: np.ndarray, max_gap_m: float) -> np.ndarray:
     return mask
 
 
-def _finish(points, normals, idx, c, a, r, distance_m, cos_min, max_gap_m):
-    """Inliers of a refined model among ``idx``, kept to one contiguous run along the axis."""
+def _finish(points, normals, idx, c, a, r, distance_m, cos_min, max_gap_m, window=None):
+    """Inliers of a refined model among ``idx``, kept to one contiguous run along the axis (and
+    to the axial ``window`` (lo, hi) from ``c`` when given)."""
     mask, t, _, _ = _inliers(points[idx], normals[idx], c, a, r, distance_m, cos_min)
+    if window is not None:
+        mask &= (t >= window[0]) & (t <= window[1])
     sel = np.flatnonzero(mask)
     if len(sel) == 0:
         return None
@@ -341,6 +345,43 @@ def _finish(points, normals, idx, c, a, r, distance_m, cos_min, max_gap_m):
     ts = t[sel]
     lo, hi = float(ts.min()), float(ts.max())
     return idx[sel], c + a * 0.5 * (lo + hi), hi - lo, lo, hi
+
+
+def _consistent_extent(t, outward, distance_m, slice_m, min_per_slice=8):
+    """Axial window (lo, hi) without the parts whose inliers lie outside the surface on average.
+
+    A cylinder's inliers have a mean residual near zero in every slice along its axis. Where
+    another surface lies inside the band for a while (the other arm at an elbow's bend, a pipe
+    touching the end of this one), the slices there have a mean residual of several millimetres
+    (measured -4 to -6 mm along the rays at an elbow's bend, for a band of 11 mm) and, being at
+    one end, tilt the axis. A surface the camera sees inside the band is outside the cylinder
+    (inside, the cylinder's own front would hide it), so only outward means count: a slice (with
+    ``min_per_slice`` points or more) whose mean ``outward`` residual exceeds 0.4 band is off.
+    The window is the run of slices between off ones that holds the most points. None when no
+    slice is off, or when that run holds less than half the inliers (then the fit as a whole is
+    in question, not its ends). On the PCL mug a real cylinder's slices stray by up to ~2 mm
+    (0.38 of its 5 mm band): a third of the band cut 40 % of it off.
+    """
+    lo, hi = float(t.min()), float(t.max())
+    nb = int((hi - lo) // slice_m) + 1
+    if nb < 4:
+        return None
+    b = np.minimum(((t - lo) / slice_m).astype(np.int64), nb - 1)
+    n = np.bincount(b, minlength=nb)
+    mean = np.bincount(b, weights=outward, minlength=nb) / np.maximum(n, 1)
+    bad = (mean > _OFF_SURFACE_BANDS * distance_m) & (n >= min_per_slice)
+    if not bad.any():
+        return None
+    # the run of good slices with the most points
+    edges = np.diff(np.r_[0, (~bad).astype(np.int8), 0])
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    if len(starts) == 0:
+        return None
+    cs = np.r_[0, np.cumsum(n)]
+    k = int(np.argmax(cs[ends] - cs[starts]))
+    if cs[ends[k]] - cs[starts[k]] < 0.5 * len(t):  # most of it is off: not a question of its ends
+        return None
+    return lo + starts[k] * slice_m, lo + ends[k] * slice_m
 
 
 def _make_fit(points, rays, weights, idx, c, a, r, loss_scale_m, spacing_m=0.0):
@@ -432,6 +473,7 @@ def extract_cylinders(
     min_length_m: float = 0.0,
     point_spacing_m: float = 0.0,
     low_noise: bool = False,
+    trim_slice_m: float = 0.01,
 ) -> list[CylinderFit]:
     """Take cylinders out of one cluster, best first, until none is good enough.
 
@@ -461,6 +503,9 @@ def extract_cylinders(
             branch's start), and once all are found, the points they took are shared out by
             best fit (:func:`_share_junctions`). On noisy clouds the former come back as
             spurious cylinders and the latter stretches cylinders over the wide inlier bands.
+        trim_slice_m: ends of a fit whose slices of this length along the axis lie off its
+            surface on average are cut off and the rest refitted (:func:`_consistent_extent`;
+            0 = never).
     """
     cos_min = np.cos(np.radians(normal_angle_deg))
     free = np.arange(len(points))
@@ -510,6 +555,32 @@ def extract_cylinders(
             failures += 1
             continue
         idx, center, length, lo, hi = fin
+        t_idx = (points[idx] - c) @ a
+        # residuals signed outward (a ray residual is negative in front of the surface)
+        if rays is not None:
+            out = -_ray_residuals(points[idx], rays[idx], c, a, r)
+        else:
+            out = _radial_residuals(points[idx], c, a, r)
+        win = _consistent_extent(t_idx, out, distance_m, trim_slice_m) if trim_slice_m > 0 else None
+        if win is not None:
+            # refit on the consistent part alone, then take the inliers inside it
+            cand = idx[(t_idx >= win[0]) & (t_idx <= win[1])]
+            if len(cand) > refine_points:
+                cand = np.sort(rng.choice(cand, refine_points, replace=False))
+            c, a, r, _ = refine_cylinder(
+                points[cand],
+                c,
+                a,
+                r,
+                distance_m,
+                None if rays is None else rays[cand],
+                weights=None if weights is None else weights[cand],
+            )
+            fin = _finish(points, normals, free, c, a, r, distance_m, cos_min, max_gap_m, window=win)
+            if fin is None:
+                failures += 1
+                continue
+            idx, center, length, lo, hi = fin
         arc = arc_coverage_deg(points[idx], center, a, _ARC_GAP_SPACINGS * point_spacing_m)
         ok = (
             len(idx) >= min_inliers

@@ -272,9 +272,11 @@ def parse_scene(
     t = time.perf_counter()
     normals = np.zeros_like(vox)
     rest = np.flatnonzero(point_plane < 0)
-    normals[rest] = estimate_normals(
-        vox[rest], max(cfg.normals.radius_m, cfg.normals.noise_sigmas * noise), cfg.normals.max_nn
-    )
+    nc = cfg.normals
+    radius = max(nc.radius_m, nc.noise_sigmas * noise)
+    # the neighbour cap grows with the neighbourhood's area: a fixed cap would silently shrink a
+    # noise-widened radius back to the floor's (30 neighbours of 4 mm voxels lie within ~12 mm)
+    normals[rest] = estimate_normals(vox[rest], radius, round(nc.max_nn * (radius / nc.radius_m) ** 2))
     if rays is not None:
         normals[np.einsum("ij,ij->i", normals, rays) > 0] *= -1  # face the sensor
     if planes:
@@ -340,6 +342,7 @@ def parse_scene(
             min_length_m=yc.min_length_m,
             point_spacing_m=cfg.voxel.voxel_m,
             low_noise=low_noise,
+            trim_slice_m=yc.trim_slice_m,
         )
         for f in sub:
             fits.append(replace(f, inliers=idx[f.inliers]))

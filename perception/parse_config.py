@@ -37,9 +37,15 @@ class NormalsConfig(_Stage):
     """Normals from the covariance of neighbours (Open3D hybrid KD-tree search)."""
 
     radius_m: float = Field(0.012, gt=0)
-    noise_sigmas: float = Field(3.0, ge=0)
-    """The radius grows to this many noise standard deviations on noisy clouds."""
+    noise_sigmas: float = Field(4.5, ge=0)
+    """The radius grows to this many noise standard deviations on noisy clouds: a normal's angle
+    error goes as noise / (radius sqrt(neighbours)), and a cylinder hypothesis takes its axis and
+    radius from two normals (measured, ``activepick bench perception`` at 0.3 px: 3 -> 4.5 with the
+    cap below raised cylinders found from 75 to 79 % and cut false ones from 2.0 to 1.35 a
+    scene; about neutral at 0.16-0.19 px; below ~0.12 px the radius stays at its floor)."""
     max_nn: int = Field(30, ge=3)
+    """At most this many neighbours at ``radius_m``; the cap grows with the square of a widened
+    radius (30 at 12 mm cut an 18 mm radius at 0.3 px back to ~12 mm)."""
 
 
 class PlaneConfig(_Stage):
@@ -91,7 +97,10 @@ class CylinderConfig(_Stage):
     noise (0 = fixed ``distance_m``)."""
     normal_angle_deg: float = Field(30.0, gt=0, lt=90)
     """Inlier normals within this angle of the radial direction."""
-    min_inliers: int = Field(40, ge=6)
+    min_inliers: int = Field(80, ge=6)
+    """... like a cluster (:attr:`ClusterConfig.min_points`): fewer 4 mm voxels (~13 cm2) fit a
+    random cylinder too easily on a noisy cloud (measured at 0.16-0.19 px: half the false
+    cylinders had 40-80 inliers, no true one)."""
     min_length_m: float = Field(0.0, ge=0)
     """Shorter pieces are not kept (0 = any length)."""
     min_arc_deg: float = Field(90.0, ge=0, le=360)
@@ -105,6 +114,10 @@ class CylinderConfig(_Stage):
     pair_max_distance_m: float = Field(0.08, gt=0)
     max_gap_m: float = Field(0.025, gt=0)
     """Inliers further apart than this along the axis are different cylinders."""
+    trim_slice_m: float = Field(0.01, ge=0)
+    """The parts of a fit whose slices of this length lie outside its surface on average (mean
+    outward residual over 0.4 inlier band: another pipe's surface inside the band at an elbow's
+    bend or where two pipes touch) are cut off and the rest refitted (0 = never)."""
     merge_angle_deg: float = Field(5.0, gt=0)
     merge_radius_m: float = Field(0.005, ge=0)
     merge_offset_m: float = Field(0.01, gt=0)

@@ -171,3 +171,35 @@ def test_same_seed_same_cylinders():
     f1 = extract_cylinders(vox, normals, distance_m=0.005, rng=np.random.default_rng(3), rays=rays, weights=w, **PARAMS)
     f2 = extract_cylinders(vox, normals, distance_m=0.005, rng=np.random.default_rng(3), rays=rays, weights=w, **PARAMS)
     assert len(f1) == len(f2) and all(a.radius_m == b.radius_m for a, b in zip(f1, f2, strict=True))
+
+
+def test_a_surface_inside_the_band_at_a_pipe_end_is_cut_off_not_swallowed():
+    # a 30 mm pipe whose last 5 cm carry a 36 mm sleeve: the sleeve lies inside the 9 mm band, with
+    # no gap, so without the trim the pipe runs on over it (measured: 250 mm long, r + 0.5 mm)
+    rng = np.random.default_rng(8)
+    axis = np.array([1.0, 0.0, 0.0])
+    pipe, vp = view_cylinder([0.0, 0.0, 0.9], axis, 0.03, 0.2, 0.002, rng)
+    sleeve, _ = view_cylinder([0.125, 0.0, 0.9], axis, 0.036, 0.05, 0.002, rng)
+    pts = np.vstack([pipe[pipe[:, 0] < 0.1], sleeve])
+    vox, normals, rays, w = _prepare(pts, vp)
+
+    def fits(trim):
+        return extract_cylinders(
+            vox,
+            normals,
+            distance_m=0.009,
+            rng=np.random.default_rng(0),
+            rays=rays,
+            weights=w,
+            trim_slice_m=trim,
+            **PARAMS,
+        )
+
+    untrimmed = max(fits(0.0), key=lambda f: len(f.inliers))
+    assert untrimmed.length_m > 0.23  # the effect the trim removes is real
+    found = sorted(fits(0.01), key=lambda f: f.radius_m)
+    assert len(found) == 2
+    pipe_fit, sleeve_fit = found
+    assert abs(pipe_fit.length_m - 0.2) < 0.01 and abs(pipe_fit.radius_m - 0.03) < 0.0005
+    assert _angle_deg(pipe_fit.axis, axis) < 0.5
+    assert abs(sleeve_fit.radius_m - 0.036) < 0.001 and sleeve_fit.length_m > 0.03
