@@ -18,14 +18,24 @@ from pathlib import Path
 import numpy as np
 
 from perception.errors import TemplateError
-from perception.graph import CylinderGraph
-from perception.matching import Detection, match_graph
+from perception.graph import CylinderGraph, Node
+from perception.matching import Detection, match_objects
 from perception.parse import SceneModel, parse_scene
 from perception.parse_config import MatchConfig, ParseConfig
 
 __all__ = ["Template", "default_cache_dir", "detect", "template_from_mesh", "template_from_model", "template_from_name"]
 
 _TEMPLATE_VERSION = "2"  # bump when the way templates are made changes (invalidates caches)
+_DENSITY_WINDOW_M = 0.01  # neighbourhood along a cylinder's axis in which its inliers are counted
+_DENSE_SHARE = 0.15  # a neighbourhood with less than this share of the median count is sparse
+# a one-sided match is an elbow, not a T hidden on one side, when the views saw through its hidden
+# side or saw something inside it:
+_SEEN_THROUGH_MARGIN_M = 0.02  # a return this far beyond the hypothesised surface sees through it
+_MIN_DECIDED_RAYS = 10  # rays that hit near the surface or beyond it, needed to decide
+_MAX_FREE_FRACTION = 0.3  # share of those that may see through (grazing rays, noise)
+_MAX_VIEWS = 16  # sensor positions whose rays are tested (the ones most points come from)
+_CORE_INSET_M = 0.01  # the hidden side's core: its pipe a centimetre in from the surface (pose error, noise)
+_MAX_POINTS_INSIDE = 10  # seen points in that core that disprove it (a solid pipe hides its inside)
 
 
 @dataclass(frozen=True)
@@ -125,7 +135,7 @@ def template_from_model(
     if not scene.cylinders:
         raise TemplateError(f"template {name!r}: the rendered object yields no cylinder (is it cylindrical?)")
     # the object is alone: every cylinder belongs to it, largest first, joined by the paper's rule
-    from perception.graph import Node, build_graph
+    from perception.graph import build_graph
 
     cyl = sorted(scene.cylinders, key=lambda c: -c.inliers)
     graph = build_graph([Node(i, c.radius_m, c.length_m, c.center, c.axis) for i, c in enumerate(cyl)])
@@ -195,17 +205,161 @@ def template_from_name(name: str, **kwargs) -> Template:
     raise TemplateError(f"unknown template {name!r}: give a pipe kind ({', '.join(PIPE_KINDS)}) or a mesh file")
 
 
-def detect(
-    template: Template, scene_model: SceneModel, config: MatchConfig | None = None, seed: int = 0
-) -> list[Detection]:
-    """Every detection of ``template`` in the scene's objects (Algorithm 1 per object), best first.
+def _supported_node(node: Node, u: np.ndarray) -> Node:
+    """``node`` cut to the extent its inliers densely cover (``u``: their offsets along its axis).
 
-    Poses are ``T_scene_template``: the template's (object) frame in the scene's frame.
+    A fit's inliers may run on, sparsely, along a touching neighbour or noise beyond the part's
+    end (an overlong run, an elbow arm reaching past its corner): the sparse tails, points whose
+    neighbourhood along the axis holds under ``_DENSE_SHARE`` of the median count, are cut off.
     """
+    if len(u) < 20:
+        return node
+    u = np.sort(u)
+    pad = max(node.length_m - (u[-1] - u[0]), 0.0)  # the parse's length convention: extent plus a voxel edge
+    half = max(_DENSITY_WINDOW_M, 2.0 * pad) / 2
+    count = np.searchsorted(u, u + half, side="right") - np.searchsorted(u, u - half, side="left")
+    dense = u[count >= _DENSE_SHARE * np.median(count)]
+    lo, hi = dense[0], dense[-1]  # sparse stretches inside stay: a branch hides the run beneath it
+    if hi - lo >= u[-1] - u[0] - 1e-9:
+        return node
+    return Node(
+        node.cylinder_id, node.radius_m, float(hi - lo + pad), node.center + 0.5 * (lo + hi) * node.axis, node.axis
+    )
+
+
+def detect(
+    template: Template,
+    scene_model: SceneModel,
+    config: MatchConfig | None = None,
+    seed: int = 0,
+    *,
+    one_sided: bool = False,
+    viewpoint: np.ndarray | None = None,
+) -> list[Detection]:
+    """Every detection of ``template`` in the scene (Algorithm 1 per object, then across objects), best first.
+
+    The scene's cylinders are matched with the extent their inliers densely cover along the
+    axis (:func:`_supported_node`). Poses are ``T_scene_template``: the template's (object)
+    frame in the scene's frame.
+
+    A part the template joins in its middle (a T's run) seen on one side of the junction only
+    is also what an elbow looks like. Such matches are dropped, unless ``one_sided`` (the
+    caller tells them apart, e.g. by space seen free), or unless ``viewpoint`` is given: then
+    they are kept when no view saw through the hidden side and nothing stands inside it
+    (:func:`_hidden_side_contradicted`).
+    Either way that part counts half in the completeness.
+
+    Args:
+        one_sided: keep every one-sided match (see :func:`perception.matching.match_graph`).
+        viewpoint: the cloud's sensor positions as given to :func:`perception.parse_scene`
+            ((3,) or one per input point), to test one-sided matches against the views.
+
+    Raises:
+        TemplateError: when ``viewpoint`` is neither (3,) nor one row per input point.
+    """
+    if viewpoint is not None:
+        shape = np.shape(viewpoint)
+        if shape != (3,) and shape != (len(scene_model.voxel_of_input), 3):
+            raise TemplateError(
+                f"viewpoint must be (3,) or one row per input point ({len(scene_model.voxel_of_input)}, 3); got {shape}"
+            )
     cfg = config or MatchConfig()
     rng = np.random.default_rng(seed)
-    found: list[Detection] = []
+    pts = scene_model.points
+    graphs = []
     for obj in scene_model.objects:
-        if len(obj.graph):
-            found += match_graph(template.graph, obj.graph, cfg, rng, template.name, obj.id)
-    return sorted(found, key=lambda d: (-d.completeness, -d.score))
+        if not len(obj.graph):
+            continue
+        nodes = []
+        for n in obj.graph.nodes:
+            c = scene_model.cylinders[n.cylinder_id]
+            u = (pts[c.inlier_indices] - n.center) @ n.axis
+            nodes.append(_supported_node(n, u))
+        graphs.append((obj.id, CylinderGraph(tuple(nodes), obj.graph.edges)))
+    check = None
+    if viewpoint is not None and not one_sided:
+        from perception.visibility import views_of_cloud
+
+        cache: dict = {}
+        nodes = {n.cylinder_id: n for _, g in graphs for n in g.nodes}
+
+        def check(d: Detection) -> bool:
+            if "views" not in cache:  # only scenes with a one-sided match pay for the views
+                cache["views"] = views_of_cloud(pts, scene_model.voxel_of_input, viewpoint, max_views=_MAX_VIEWS)
+            return not _hidden_side_contradicted(template, d, nodes, cache["views"], scene_model)
+
+    return match_objects(
+        template.graph, graphs, cfg, rng, template.name, one_sided=one_sided or check is not None, check_one_sided=check
+    )
+
+
+def _hidden_side_contradicted(template: Template, d: Detection, nodes: dict, views, scene_model: SceneModel) -> bool:
+    """Whether the views contradict the unseen side of a one-sided part of detection ``d``.
+
+    The posed template part beyond its junction, on the side its matched pieces do not reach, is
+    where the rest of the object must be, unseen. A T hidden there by an occluder passes; an elbow
+    (nothing beyond its corner) does not: its would-be side is either seen through, ray by ray
+    (:func:`perception.visibility.ray_evidence`), or occupied by whatever stands there (points of
+    the floor or of another object inside the would-be pipe's core).
+    """
+    from perception.visibility import cylinder_surface, ray_evidence
+
+    R, t = d.pose[:3, :3], d.pose[:3, 3]
+    voxel_m = _voxel_edge(scene_model)
+    for ti in d.one_sided:
+        tn = template.graph.nodes[ti]
+        a = R @ tn.axis
+        c = R @ tn.center + t
+        u = [float((nodes[cid].center - c) @ a) for k, cid in d.matches if k == ti]
+        half = [nodes[cid].length_m / 2 for k, cid in d.matches if k == ti]
+        lo = min(x - h for x, h in zip(u, half, strict=True))
+        hi = max(x + h for x, h in zip(u, half, strict=True))
+        # the side the pieces reach less far is the hidden one; test beyond the junction's reach
+        joins = [
+            j
+            for tj in range(len(template.graph))
+            if tj != ti and (j := _junction_of(tn, template.graph.nodes[tj])) is not None
+        ]
+        if not joins:
+            continue
+        j, reach = joins[0]
+        span = (j + reach, 0.5 * tn.length_m) if hi - j < j - lo else (-0.5 * tn.length_m, j - reach)
+        if span[1] - span[0] < voxel_m:
+            continue
+        # points inside the pipe's core: a centimetre in from its surface, where no view can see
+        v = scene_model.points - c
+        along = v @ a
+        core = max(tn.radius_m - _CORE_INSET_M, 0.5 * tn.radius_m)
+        inside = (along > span[0]) & (along < span[1])
+        off = v[inside] - along[inside, None] * a
+        if int((np.einsum("ij,ij->i", off, off) < core * core).sum()) > _MAX_POINTS_INSIDE:
+            return True
+        pts, normals = cylinder_surface(c, a, tn.radius_m, span, spacing_m=2.0 * voxel_m)
+        ev = ray_evidence(
+            pts,
+            normals,
+            views,
+            ray_radius_m=1.5 * voxel_m,
+            depth_margin_m=max(_SEEN_THROUGH_MARGIN_M, 3.0 * scene_model.noise_sigma_m),
+        )
+        if ev.decided >= _MIN_DECIDED_RAYS and ev.free_fraction > _MAX_FREE_FRACTION:
+            return True
+    return False
+
+
+def _junction_of(t1, t2) -> tuple[float, float] | None:
+    """(offset along t1 where t2 joins its middle, the reach a view must show beyond it), or None."""
+    from perception.matching import JUNCTION_REACH_RADII, interior_junction
+
+    j = interior_junction(t1, t2)
+    return None if j is None else (j, JUNCTION_REACH_RADII * t2.radius_m)
+
+
+def _voxel_edge(scene_model: SceneModel) -> float:
+    """The voxel edge the scene was parsed with: the cylinders' length is their inliers' extent plus one."""
+    pads = [
+        c.length_m - float(np.ptp((scene_model.points[c.inlier_indices] - c.center) @ c.axis))
+        for c in scene_model.cylinders
+        if len(c.inlier_indices) >= 2
+    ]
+    return float(np.median(pads)) if pads else 0.004

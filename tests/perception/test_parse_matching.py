@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from perception.graph import Node, build_graph
-from perception.matching import match_graph, pose_from_matches
+from perception.matching import match_graph, match_objects, pose_from_matches
 from perception.parse_config import MatchConfig
 
 CFG = MatchConfig()
@@ -76,7 +76,7 @@ def test_partial_tee_with_a_shortened_run_is_still_found_at_the_right_pose():
     tpl = _tee()
     T_true = _pose(_rot([0, 0, 1], 0.7), [0.3, 0.1, -0.2])
     nodes = _transform_nodes(tpl, T_true)
-    nodes[0] = _shorten(nodes[0], 0.06)  # 6 cm of the 22 cm run hidden: 5 cm still beyond the junction
+    nodes[0] = _shorten(nodes[0], 0.05)  # 5 cm of the 22 cm run hidden: 6 cm still beyond the junction (> 2 radii)
     dets = match_graph(tpl, build_graph(nodes), CFG, np.random.default_rng(1), "tee")
     assert len(dets) == 1 and dets[0].completeness == 1.0
     dt, dr = _errors(dets[0].pose, T_true, dets[0].symmetric_poses)
@@ -155,3 +155,151 @@ def test_pose_from_matches_is_exact_on_noise_free_primitives():
     assert res < 1e-7
     dt, dr = _errors(est, T, pose_from_matches(list(tpl.nodes), _transform_nodes(tpl, T, flip=(1,)))[2])
     assert dt < 1e-7 and dr < 1e-5
+
+
+# -- split parts, other objects, one-sided views, pose accuracy ---------------------------------
+
+POSE_TOL_M = 1e-3  # noise-free primitives: the pose is exact up to solver precision, far below this
+POSE_TOL_DEG = 0.1
+
+
+def _split(node, gap_from, gap_to, ids):
+    """Two collinear pieces of ``node``: the stretch (gap_from, gap_to) along its axis is hidden."""
+    lo, hi = -node.length_m / 2, node.length_m / 2
+    out = []
+    for (a, b), i in zip(((lo, gap_from), (gap_to, hi)), ids, strict=True):
+        out.append(Node(i, node.radius_m, b - a, node.center + (a + b) / 2 * node.axis, node.axis))
+    return out
+
+
+def test_run_split_in_two_pieces_either_side_of_the_branch_is_one_part():
+    tpl = _tee()
+    T_true = _pose(_rot([0.3, -0.2, 1], 2.2), [0.2, 0.3, -0.1])
+    run, branch = _transform_nodes(tpl, T_true)
+    pieces = _split(run, -0.03, 0.03, (20, 21))  # the branch's base hides the run beneath it
+    dets = match_graph(tpl, build_graph([*pieces, branch]), CFG, np.random.default_rng(0), "tee")
+    assert len(dets) == 1 and dets[0].completeness == 1.0
+    assert sorted(dets[0].matches) == [(0, 20), (0, 21), (1, 11)]
+    dt, dr = _errors(dets[0].pose, T_true, dets[0].symmetric_poses)
+    assert dt < POSE_TOL_M and dr < POSE_TOL_DEG
+
+
+def test_tee_cut_into_two_objects_is_found_across_them():
+    tpl = _tee()
+    T_true = _pose(_rot([1, 0.4, 0.2], -0.9), [-0.1, 0.2, 0.4])
+    run, branch = _transform_nodes(tpl, T_true)
+    branch_tip = _shorten(Node(branch.cylinder_id, branch.radius_m, branch.length_m, branch.center, -branch.axis), 0.04)
+    a, b = build_graph([run]), build_graph([branch_tip])  # an occluder cut the branch's base away
+    assert match_graph(tpl, a, CFG, np.random.default_rng(0)) == []
+    assert match_graph(tpl, b, CFG, np.random.default_rng(0)) == []
+    dets = match_objects(tpl, [(4, a), (7, b)], CFG, np.random.default_rng(0), "tee")
+    assert len(dets) == 1 and dets[0].completeness == 1.0
+    assert dets[0].object == 4  # the object holding most of it
+    dt, dr = _errors(dets[0].pose, T_true, dets[0].symmetric_poses)
+    assert dt < POSE_TOL_M and dr < POSE_TOL_DEG
+
+
+def test_a_match_in_one_object_takes_in_a_piece_of_its_part_from_another():
+    # the branch's tip in another object, its axis too noisy (8 degrees) to be grouped with the base
+    tpl = _tee()
+    run, branch = _transform_nodes(tpl, np.eye(4))
+    base, tip = _split(branch, 0.0, 0.02, (30, 31))
+    tilt = _rot([1.0, 0, 0], np.radians(8.0))
+    tip = Node(tip.cylinder_id, tip.radius_m, tip.length_m, tip.center, tilt @ tip.axis)
+    dets = match_objects(tpl, [(0, build_graph([run, base])), (1, build_graph([tip]))], CFG, np.random.default_rng(0))
+    assert len(dets) == 1
+    assert sorted(dets[0].matches) == [(0, 10), (1, 30), (1, 31)]
+
+
+def test_pipes_of_other_objects_in_no_tee_arrangement_are_not_a_tee():
+    tpl = _tee()
+    r = 0.025
+    straight = Node(0, r, 0.22, np.zeros(3), np.array([1.0, 0, 0]))
+    # a perpendicular pipe crossing over the straight one (axes 2 radii apart, never meeting), at
+    # the branch's centre distance: the graph's distances and angles agree, the geometry does not
+    over = Node(1, r, 0.085, np.array([0.0, 0.03, 2 * r]), np.array([0, 1.0, 0]))
+    # one beside the straight pipe's end, not on its middle
+    beside = Node(2, r, 0.085, np.array([0.1, 0.07, 0.0]), np.array([0, 1.0, 0]))
+    for other in (over, beside):
+        graphs = [(0, build_graph([straight])), (1, build_graph([other]))]
+        assert match_objects(tpl, graphs, CFG, np.random.default_rng(0)) == []
+    # a straight pipe cut in two objects by an occluder is no T either
+    halves = _split(straight, -0.02, 0.02, (5, 6))
+    graphs = [(0, build_graph(halves[:1])), (1, build_graph(halves[1:]))]
+    assert match_objects(tpl, graphs, CFG, np.random.default_rng(0)) == []
+
+
+def _elbow(r=0.025, arm=0.11, reach_radii=1.0):
+    """An elbow as parsed: each arm's cylinder covers the corner, ``reach_radii`` radii past the other's axis."""
+    L = arm + reach_radii * r
+    c = (arm - reach_radii * r) / 2
+    return [
+        Node(0, r, L, np.array([c, 0, 0]), np.array([1.0, 0, 0])),
+        Node(1, r, L, np.array([0, c, 0]), np.array([0, 1.0, 0])),
+    ]
+
+
+def test_elbow_is_no_tee_even_when_its_noisy_arm_runs_on_past_the_corner():
+    tpl = _tee()
+    for reach in (1.0, 1.6):  # 1.6 radii: the longest measured on noisy elbows at Blensor 0.19 px
+        assert match_graph(tpl, build_graph(_elbow(reach_radii=reach)), CFG, np.random.default_rng(0)) == []
+
+
+def test_tee_hidden_beyond_its_junction_is_a_one_sided_detection_at_its_pose_only_when_asked():
+    tpl = _tee()
+    T_true = _pose(_rot([0.1, 1, 0.3], 0.6), [0.1, -0.2, 0.3])
+    run, branch = _transform_nodes(tpl, T_true)
+    run = _shorten(run, 0.11 - 0.025)  # hidden from one radius past the branch's axis on
+    scene = build_graph([run, branch])
+    assert match_graph(tpl, scene, CFG, np.random.default_rng(0)) == []
+    dets = match_graph(tpl, scene, CFG, np.random.default_rng(0), one_sided=True)
+    assert len(dets) == 1
+    d = dets[0]
+    assert d.one_sided == (0,) and d.completeness == pytest.approx(0.75)  # the run counts half
+    dt, dr = _errors(d.pose, T_true, d.symmetric_poses)
+    assert dt < POSE_TOL_M and dr < POSE_TOL_DEG
+
+
+def test_pose_leans_on_the_long_run_when_the_short_branch_axis_is_noisy():
+    # a 7 cm branch piece whose fitted axis tilts 6 degrees about its centre (which is right):
+    # the run's 22 cm axis and the branch's centre fix the rotation far better than that tilt
+    tpl = _tee()
+    T_true = _pose(_rot([0.5, 0.5, -0.2], 1.3), [0.0, 0.1, 0.2])
+    run, branch = _transform_nodes(tpl, T_true)
+    tilt = T_true[:3, :3] @ _rot([1.0, 0, 0], np.radians(6.0)) @ T_true[:3, :3].T
+    branch = Node(branch.cylinder_id, branch.radius_m, 0.07, branch.center, tilt @ branch.axis)
+    dets = match_graph(tpl, build_graph([run, branch]), CFG, np.random.default_rng(0))
+    assert len(dets) == 1
+    dt, dr = _errors(dets[0].pose, T_true, dets[0].symmetric_poses)
+    assert dr < 1.5 and dt < 0.002  # a fit of the axis directions alone errs by the full 6 degrees
+
+
+def test_no_tee_on_a_cross_whose_second_run_goes_on_beyond_the_first():
+    # a cross as parsed: the first run whole, the second in two pieces cut by the first; the T's
+    # surface lies on the cross's, but the cross's second run goes on where the T's branch ends
+    tpl = _tee()
+    r = 0.025
+    run = Node(0, r, 0.22, np.zeros(3), np.array([1.0, 0, 0]))
+    tee_like = [run, Node(1, r, 0.085, np.array([0, r + 0.0425, 0]), np.array([0, 1.0, 0]))]
+    assert len(match_graph(tpl, build_graph(tee_like), CFG, np.random.default_rng(0))) == 1
+    opposite = Node(3, r, 0.085, np.array([0, -(r + 0.0425), 0]), np.array([0, 1.0, 0]))
+    assert match_graph(tpl, build_graph([*tee_like, opposite]), CFG, np.random.default_rng(0)) == []
+    # ... also when that piece is in another object (cut off by an occluder)
+    graphs = [(0, build_graph(tee_like)), (1, build_graph([opposite]))]
+    assert match_objects(tpl, graphs, CFG, np.random.default_rng(0)) == []
+
+
+def test_a_branch_seen_reaching_past_its_runs_axis_is_no_tees_branch():
+    tpl = _tee()
+    r = 0.025
+    run = Node(0, r, 0.22, np.zeros(3), np.array([1.0, 0, 0]))
+
+    def branch(from_y):  # a branch piece from ``from_y`` (along y, from the run's axis) to 11 cm
+        return Node(1, r, 0.11 - from_y, np.array([0, (0.11 + from_y) / 2, 0]), np.array([0, 1.0, 0]))
+
+    # a T's branch is fitted down to the run's side (measured: at most half a radius past its axis)
+    assert len(match_graph(tpl, build_graph([run, branch(-0.5 * r)]), CFG, np.random.default_rng(0))) == 1
+    # a cross's second run seen a radius past the first, or an elbow's arm covering its corner
+    assert match_graph(tpl, build_graph([run, branch(-1.0 * r)]), CFG, np.random.default_rng(0)) == []
+    elbow = build_graph(_elbow(reach_radii=1.0))
+    assert match_graph(tpl, elbow, CFG, np.random.default_rng(0), one_sided=True) == []
