@@ -197,7 +197,7 @@ def _synthetic(args, template) -> dict:
             P, O, L = _fuse(scene, intr, views, level, rng)
             sm = parse_scene(P, viewpoint=O)
             t0 = time.perf_counter()
-            dets = detect(template, sm, seed=seed)
+            dets = detect(template, sm, seed=seed, viewpoint=O)
             sm = sm.with_detections(dets, time.perf_counter() - t0)
             st["parse_s"].append(sm.timings_s["total"])
             st["points"].append(len(P))

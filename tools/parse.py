@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     detections = []
     for tpl in templates:
-        detections += detect(tpl, scene, cfg.matching, seed=cfg.seed)
+        detections += detect(tpl, scene, cfg.matching, seed=cfg.seed, viewpoint=viewpoint)
     scene = scene.with_detections(detections, time.perf_counter() - t0 if templates else None)
 
     args.json.parent.mkdir(parents=True, exist_ok=True)
