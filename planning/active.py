@@ -10,6 +10,12 @@ One loop drives a simulated rig and a real one: it sees the arm and the camera o
 5. chooses the next view (next best view, or a baseline), plans a collision-free path there
    through known free space and executes it.
 
+The next best view predicts where the rest of the target is: the template at the detection's
+pose, or, with no detection yet, the template at every pose a seen part of it allows, minus
+the poses that would stand in space seen free or outside the box. Candidates look at those
+predicted parts and at the box; each is scored by the predicted surface it would see through
+the grid (the box's walls and floor, known from the cell, hide what is behind them).
+
 Then it plans the grasp on the detected object, treating still-unknown space in the box as an
 obstacle, and executes it.
 """
@@ -25,7 +31,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from planning.errors import PlanningError, PlanningInputError
-from planning.nbv import NBVConfig, ViewScore, cylinder_surface, score_view, views_around
+from planning.nbv import NBVConfig, ViewScore, ViewScorer, part_hypotheses, posed, template_surface, views_around
 from planning.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 
 Strategy = Literal["nbv", "random", "circle"]
@@ -44,8 +50,10 @@ class ActiveConfig(BaseModel):
     view_distances_m: tuple[float, ...] = (0.40, 0.47)
     view_elevations_deg: tuple[float, ...] = (35.0, 50.0, 65.0, 80.0)
     view_azimuths: int = Field(12, ge=3, description="candidate azimuths around each centre")
-    circle_elevation_deg: float = 50.0
-    circle_distance_m: float = 0.45
+    circle_elevations_deg: tuple[float, ...] = Field(
+        (50.0, 65.0, 80.0), min_length=1, description="the circle's view per azimuth: the first reachable of these"
+    )
+    circle_distance_m: float = Field(0.45, gt=0)
     ik_restarts: int = Field(2, ge=0, description="IK restarts per candidate view")
     match_radius_tol_m: float = Field(
         0.003, gt=0, description="template and scene cylinders match within this radius (measured to ~1 mm)"
@@ -55,6 +63,17 @@ class ActiveConfig(BaseModel):
     )
     part_radius_tol_m: float = Field(
         0.004, gt=0, description="a seen cylinder this close to a template radius may be part of the target"
+    )
+    hypothesis_angles: int = Field(12, ge=1, description="turns about a seen part's axis tried for the rest")
+    max_outside_box_fraction: float = Field(
+        0.05, ge=0, le=1, description="a part hypothesis with more of its surface outside the box is dropped"
+    )
+    min_view_change_m: float = Field(
+        0.05, ge=0, description="a candidate this close to a view taken (and looking within the angle) is not new"
+    )
+    min_view_change_deg: float = Field(15.0, ge=0, le=180)
+    grasp_clearance_m: float = Field(
+        0.08, gt=0, description="when unknown space blocks every grasp, the next view looks this far around the target"
     )
     sigma_q_rad: float = Field(0.002, gt=0, description="joint-encoder noise for the FK priors")
     align: bool = True
@@ -139,15 +158,7 @@ class Workcell:
 
 def hypothesis_surface(template, detection, spacing_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
     """Surface samples and outward normals of the template's cylinders at the detection's pose."""
-    T = np.asarray(detection.pose)
-    pts, normals = [], []
-    for node in template.graph.nodes:
-        c = T[:3, :3] @ node.center + T[:3, 3]
-        a = T[:3, :3] @ node.axis
-        p, n = cylinder_surface(c, a, node.radius_m, node.length_m, spacing_m)
-        pts.append(p)
-        normals.append(n)
-    return np.concatenate(pts), np.concatenate(normals)
+    return posed(*template_surface(template, spacing_m), np.asarray(detection.pose))
 
 
 class ActivePerception:
@@ -197,6 +208,13 @@ class ActivePerception:
         self._q: list[np.ndarray] = []
         self._views: list[ViewRecord] = []
         self._timings: dict[str, float] = {}
+        self._last_score: ViewScore | None = None
+        self._circle_next = 1  # the circle's next azimuth (0 is where the first view stands)
+        self._box_shell, self._box_inside = self._box_voxels()
+        # no flange pose farther from the base than any configuration reaches: skip its IK (the
+        # sampled farthest reach plus 2 cm, as samples fall short of the true farthest)
+        reach = robot.fk_batch(robot.random_q(np.random.default_rng(0), 4000), "flange")[:, :3, 3]
+        self._max_reach_m = float(np.linalg.norm(reach, axis=1).max()) + 0.02
 
     # -- the loop -------------------------------------------------------------------------------
 
@@ -214,10 +232,28 @@ class ActivePerception:
             if score is None:
                 stop = "no reachable view"
                 break
-        result = ActiveResult(
+        result = self._result(state, stop)
+        self.progress(f"stopped: {stop} after {len(self._views)} view(s), completeness {result.completeness:.2f}")
+        if not pick:
+            return result
+        result = self._pick(result)
+        # unknown space around the target blocks every grasp: look there, while the budget lasts
+        while result.grasp is None and result.detection is not None and len(self._views) < self.cfg.max_views:
+            score = self._next_view(result.detection, around_target=True)
+            if score is None:
+                break
+            state = self._look(score)
+            detection = state["detection"]
+            if detection is None or detection.completeness < self.cfg.completeness_goal:
+                break  # the target is no longer complete: keep the pick that was tried
+            result = self._pick(self._result(state, stop))
+        return result
+
+    def _result(self, state: dict, stop: str) -> ActiveResult:
+        return ActiveResult(
             views=tuple(self._views),
             scene_model=state["scene"],
-            detection=detection,
+            detection=state["detection"],
             stop_reason=stop,
             fused_base=state["fused"],
             T_base_camera=state["T_base_camera"],
@@ -225,10 +261,6 @@ class ActivePerception:
             grid=self.grid,
             timings_s=dict(self._timings),
         )
-        self.progress(f"stopped: {stop} after {len(self._views)} view(s), completeness {result.completeness:.2f}")
-        if pick:
-            result = self._pick(result)
-        return result
 
     # -- one view -------------------------------------------------------------------------------
 
@@ -310,21 +342,80 @@ class ActivePerception:
 
     # -- choosing the next view -----------------------------------------------------------------
 
-    def _candidates(self, detection) -> np.ndarray:
+    def _candidates(self, detection, hidden_centres=()) -> np.ndarray:
+        """Views around the detection, around where each part's rest may be, and around the box."""
         cfg = self.cfg
         az = np.linspace(-np.pi, np.pi, cfg.view_azimuths, endpoint=False)
         el = np.radians(cfg.view_elevations_deg)
-        centres = [self.workcell.box_center_base]
+        centres = [*hidden_centres, self.workcell.box_center_base]
         if detection is not None:
             centres.insert(0, np.asarray(detection.pose)[:3, 3])
         return np.concatenate([views_around(c, cfg.view_distances_m, el, az) for c in centres])
 
-    def _circle(self) -> np.ndarray:
-        """The fixed circle of views around the box (the baseline), in order."""
-        az = np.pi + np.linspace(0, 2 * np.pi, self.cfg.view_azimuths, endpoint=False)
-        return views_around(
-            self.workcell.box_center_base, [self.cfg.circle_distance_m], [np.radians(self.cfg.circle_elevation_deg)], az
+    def _hidden_centres(self, parts, states: np.ndarray, most: int = 2) -> list[np.ndarray]:
+        """Where the rest of each part may be: the centre of its hypotheses' still-unknown samples.
+
+        Only the ``most`` parts with the most unknown samples get their own candidates.
+        """
+        found = []
+        for pts, _ in parts:
+            p = pts.reshape(-1, 3)
+            flat, inside = self.grid.index(p)
+            unknown = ~inside | (states.reshape(-1)[flat] == UNKNOWN)
+            if unknown.any():
+                found.append((int(unknown.sum()), p[unknown].mean(axis=0)))
+        found.sort(key=lambda f: -f[0])
+        return [c for _, c in found[:most]]
+
+    def _is_new(self, T_base_camera: np.ndarray) -> bool:
+        """A view not already taken: away from every view so far, or looking another way."""
+        cos_min = np.cos(np.radians(self.cfg.min_view_change_deg))
+        for v in self._views:
+            near = np.linalg.norm(v.T_base_camera[:3, 3] - T_base_camera[:3, 3]) < self.cfg.min_view_change_m
+            if near and float(v.T_base_camera[:3, 2] @ T_base_camera[:3, 2]) > cos_min:
+                return False
+        return True
+
+    def _circle(self) -> list[np.ndarray]:
+        """The fixed circle of views around the box (the baseline), from the azimuth after the last one taken.
+
+        The circle's azimuths start at the first view's; per azimuth, the views at the circle's
+        elevations in order (the first reachable one is taken).
+        """
+        cfg, c = self.cfg, self.workcell.box_center_base
+        d = self._views[0].T_base_camera[:3, 3] - c
+        step = 2 * np.pi / cfg.view_azimuths
+        order = [(self._circle_next + k) % cfg.view_azimuths for k in range(cfg.view_azimuths)]
+        az0 = np.arctan2(d[1], d[0])
+        el = np.radians(cfg.circle_elevations_deg)
+        return [views_around(c, [cfg.circle_distance_m], el, [az0 + k * step]) for k in order]
+
+    def _box_voxels(self) -> tuple[np.ndarray, np.ndarray]:
+        """Voxels of the box's floor and walls (known before looking, they hide what is behind
+        them), and those inside it below the walls' top (where unseen pipes may lie)."""
+        wc, v = self.workcell, self.grid.voxel_m
+        T = wc.T_base_box
+        local = (self.grid.centers(np.arange(int(np.prod(self.grid.shape)))) - T[:3, 3]) @ T[:3, :3]
+        hx, hy, h = wc.box_inner_m[0] / 2, wc.box_inner_m[1] / 2, wc.box_inner_m[2]
+        out = (
+            (np.abs(local[:, 0]) <= hx + wc.wall_m + v / 2)
+            & (np.abs(local[:, 1]) <= hy + wc.wall_m + v / 2)
+            & (local[:, 2] >= -wc.wall_m - v / 2)
+            & (local[:, 2] <= h + v / 2)
         )
+        inner = (
+            (np.abs(local[:, 0]) < hx - v / 2)
+            & (np.abs(local[:, 1]) < hy - v / 2)
+            & (local[:, 2] > v / 2)
+            & (local[:, 2] <= h + v / 2)
+        )
+        return (out & ~inner).reshape(self.grid.shape), inner.reshape(self.grid.shape)
+
+    def _seen_states(self) -> np.ndarray:
+        """The grid's states with the box's floor and walls occupied (for lines of sight)."""
+        states = self.grid.states()
+        states[self._box_shell] = OCCUPIED
+        return states
 
     def _consistent_with_free_space(self, detection) -> bool:
         """A detection whose template would stand in space the camera has seen through is wrong.
@@ -335,12 +426,59 @@ class ActivePerception:
         two crossing pipes, its branch where there is nothing).
         """
         pts, normals = hypothesis_surface(self.template, detection, spacing_m=self.grid.voxel_m)
-        inner = pts - 0.5 * self.grid.voxel_m * normals
+        return bool(self._free_fraction(pts, normals, self.grid.states())[0] <= self.cfg.max_free_fraction)
+
+    def _free_fraction(self, points: np.ndarray, normals: np.ndarray, states: np.ndarray) -> np.ndarray:
+        """Share of each hypothesis' surface samples ((H, S, 3) or (S, 3)) inside seen-free voxels.
+
+        The samples are moved half a voxel inward: the true object's surface lies behind every
+        surface the camera saw, so its inner side is never carved free.
+        """
+        inner = np.asarray(points).reshape(-1, np.shape(points)[-2], 3)
+        inner = inner - 0.5 * self.grid.voxel_m * np.asarray(normals).reshape(inner.shape)
         flat, inside = self.grid.index(inner)
-        if not inside.any():
-            return True
-        free = self.grid.states().reshape(-1)[flat[inside]] == FREE
-        return float(free.mean()) <= self.cfg.max_free_fraction
+        free = inside & (states.reshape(-1)[flat] == FREE)
+        return free.sum(axis=1) / np.maximum(inside.sum(axis=1), 1)
+
+    def _outside_box_fraction(self, points: np.ndarray) -> np.ndarray:
+        """Share of each hypothesis' samples (H, S, 3) below the box's floor or beyond its walls."""
+        wc, tol = self.workcell, self.grid.voxel_m / 2
+        T = wc.T_base_box
+        local = (np.asarray(points) - T[:3, 3]) @ T[:3, :3]
+        half = np.array(wc.box_inner_m[:2]) / 2 + tol
+        out = (local[..., 2] < -tol) | np.any(np.abs(local[..., :2]) > half, axis=-1)
+        return out.mean(axis=-1)
+
+    def _part_hypotheses(self, states: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per seen part of the target, the template's surface at every pose that part allows.
+
+        A part is a seen cylinder of one of the template's radii; its poses
+        (:func:`planning.nbv.part_hypotheses`) are kept only when their surface does not stand in
+        space seen free, nor outside the box. Returns, per part with poses left, the samples
+        and normals (H, S, 3) each.
+        """
+        cfg = self.cfg
+        pts0, normals0 = template_surface(self.template, self.grid.voxel_m)
+        out = []
+        for c in self._last_scene.cylinders:
+            poses = part_hypotheses(
+                self.template,
+                c.center,
+                c.axis,
+                c.length_m,
+                c.radius_m,
+                radius_tol_m=cfg.part_radius_tol_m,
+                angles=cfg.hypothesis_angles,
+            )
+            if not len(poses):
+                continue
+            pts, normals = posed(pts0, normals0, poses)
+            ok = (self._free_fraction(pts, normals, states) <= cfg.max_free_fraction) & (
+                self._outside_box_fraction(pts) <= cfg.max_outside_box_fraction
+            )
+            if ok.any():
+                out.append((pts[ok], normals[ok]))
+        return out
 
     def _where_the_rest_may_be(self) -> np.ndarray:
         """Unknown voxels within the template's reach of every seen cylinder that could be part of it.
@@ -393,64 +531,112 @@ class ActivePerception:
         obstacles += occupancy_obstacles(blocked, self.grid.lower, self.grid.voxel_m)
         return CollisionChecker(self.robot, World(tuple(obstacles)))
 
-    def _next_view(self, detection) -> ViewScore | None:
-        """Choose, plan to and move to the next view; None when no candidate can be reached."""
+    def _scorer(
+        self, detection, states: np.ndarray, around_target: bool = False
+    ) -> tuple[ViewScorer, list[np.ndarray]]:
+        """The score of views for what is hidden now, and the centres where the hidden rest may be.
+
+        ``around_target``: what is hidden is the unknown space within ``grasp_clearance_m`` of the
+        detected target (where the gripper must pass), not the target itself.
+        """
+        k, nbv = self.camera.intrinsics, self.cfg.nbv
+        if around_target:
+            from scipy.spatial import cKDTree
+
+            surface, _ = hypothesis_surface(self.template, detection, spacing_m=self.grid.voxel_m)
+            unknown = self.grid.centers(np.flatnonzero((states == UNKNOWN).reshape(-1)))
+            dist, _ = cKDTree(surface).query(unknown, distance_upper_bound=self.cfg.grasp_clearance_m)
+            near = unknown[np.isfinite(dist)]
+            return ViewScorer(self.grid, k, near, None, nbv, states, self._box_inside), [
+                np.asarray(detection.pose)[:3, 3]
+            ]
+        if detection is not None:
+            return ViewScorer(
+                self.grid, k, *hypothesis_surface(self.template, detection), nbv, states, self._box_inside
+            ), []
+        parts = self._part_hypotheses(states)
+        if not parts:
+            return ViewScorer(self.grid, k, self._where_the_rest_may_be(), None, nbv, states, self._box_inside), []
+        pts = np.concatenate([p.reshape(-1, p.shape[-2], 3) for p, _ in parts])
+        normals = np.concatenate([n.reshape(-1, n.shape[-2], 3) for _, n in parts])
+        return ViewScorer(self.grid, k, pts, normals, nbv, states, self._box_inside), self._hidden_centres(
+            parts, states
+        )
+
+    def _reachable(self, candidates, q_now: np.ndarray, checker):
+        """(T, q) of the candidates that are new, reachable (IK) and collision-free, lazily, in order."""
+        X_inv = np.linalg.inv(self.X)
+        for T in candidates:
+            if np.linalg.norm((T @ X_inv)[:3, 3]) > self._max_reach_m or not self._is_new(T):
+                continue
+            q = self._reach(T, q_now)
+            if q is not None and checker.is_valid(q):
+                yield T, q
+
+    def _next_view(self, detection, around_target: bool = False) -> ViewScore | None:
+        """Choose, plan to and move to the next view; None when no candidate can be reached.
+
+        ``nbv`` scores every reachable candidate and goes to the best one it can plan a path
+        to; the baselines take, among the same kind of views, ``random``: a uniformly random
+        reachable one around the box, ``circle``: the next reachable one on the circle. Every
+        strategy skips views already taken and needs a planned path. ``around_target``: the
+        score is for the unknown space around the detected target (see :meth:`_scorer`).
+        """
         from planning.motion import MotionConfig, MotionPlanner
-        from planning.timing import time_path
 
         t0 = time.perf_counter()
         q_now = self._q_now()
-        if self.cfg.strategy == "circle":
-            candidates = self._circle()
-            taken = len(self._views) - 1  # the first view is not on the circle
-            candidates = np.roll(candidates, -taken, axis=0)
-        else:
-            candidates = self._candidates(detection)
+        states = self._seen_states()
+        scorer, centres = self._scorer(detection, states, around_target)
         checker = self._checker(with_unknown=True)
-        states = self.grid.states()
-        if detection is not None:
-            hyp = hypothesis_surface(self.template, detection)
-        else:
-            hyp = (self._where_the_rest_may_be(), None)
-        scored: list[tuple[float, np.ndarray, ViewScore]] = []
-        for T in candidates:
-            q = self._reach(T, q_now)
-            if q is None or not checker.is_valid(q):
-                continue
-            motion = float(np.linalg.norm(q - q_now))
-            s = score_view(self.grid, T, self.camera.intrinsics, *hyp, motion, self.cfg.nbv, states)
-            scored.append((s.score, q, s))
-            if self.cfg.strategy == "circle":
-                break  # the next reachable view on the circle
-        self._timed("nbv", t0)
-        if not scored:
-            return None
-        if self.cfg.strategy == "random":
-            order = list(self.rng.permutation(len(scored)))
-        else:
-            order = list(np.argsort([-s for s, _, _ in scored], kind="stable"))
         planner = MotionPlanner(checker, MotionConfig(timeout_s=1.0, seed=self.cfg.seed))
-        for i in order:
-            _, q_goal, s = scored[i]
-            t1 = time.perf_counter()
-            try:
-                plan = planner.plan(q_now, q_goal)
-            except PlanningError:
-                self._timed("path", t1)
-                continue
-            traj = time_path(
-                plan.path, self.robot.velocity_limits * self.cfg.speed_scale, self.robot.acceleration_limits
-            )
-            self._timed("path", t1)
-            t1 = time.perf_counter()
-            self.arm.execute(traj)
-            self._timed("move", t1)
-            self.progress(
-                f"next view ({self.cfg.strategy}): score {s.score:.1f}, {s.hypothesis_unknown_seen} unknown target "
-                f"samples, {s.unknown_voxels_seen} unknown voxels in view, {s.motion_rad:.2f} rad away"
-            )
-            return s
+        strategy = self.cfg.strategy
+        if strategy == "nbv":
+            scored = [
+                (scorer.score(T, float(np.linalg.norm(q - q_now))), q)
+                for T, q in self._reachable(self._candidates(detection, centres), q_now, checker)
+            ]
+            scored.sort(key=lambda sq: -sq[0].score)
+            self._timed("nbv", t0)
+            return next((s for s, q in scored if self._go(planner, q_now, q, s)), None)
+        if strategy == "random":
+            box_views = self._candidates(None)
+            chosen = self._reachable(box_views[self.rng.permutation(len(box_views))], q_now, checker)
+            self._timed("nbv", t0)
+            for T, q in chosen:
+                if self._go(planner, q_now, q, scorer.score(T, float(np.linalg.norm(q - q_now)))):
+                    return self._last_score
+            return None
+        for i, ring in enumerate(self._circle()):  # the next azimuth with a view that can be reached
+            for T, q in self._reachable(ring, q_now, checker):
+                if self._go(planner, q_now, q, scorer.score(T, float(np.linalg.norm(q - q_now)))):
+                    self._circle_next += i + 1
+                    self._timed("nbv", t0)
+                    return self._last_score
+        self._timed("nbv", t0)
         return None
+
+    def _go(self, planner, q_now: np.ndarray, q_goal: np.ndarray, score: ViewScore) -> bool:
+        """Plan a path to ``q_goal`` and move there; False when no path is found."""
+        from planning.timing import time_path
+
+        t1 = time.perf_counter()
+        try:
+            plan = planner.plan(q_now, q_goal)
+        except PlanningError:
+            self._timed("path", t1)
+            return False
+        traj = time_path(plan.path, self.robot.velocity_limits * self.cfg.speed_scale, self.robot.acceleration_limits)
+        self._timed("path", t1)
+        t1 = time.perf_counter()
+        self.arm.execute(traj)
+        self._timed("move", t1)
+        self._last_score = score
+        self.progress(
+            f"next view ({self.cfg.strategy}): score {score.score:.1f}, {score.hypothesis_unknown_seen:.0f} unknown "
+            f"target samples, {score.unknown_voxels_seen} unknown voxels in view, {score.motion_rad:.2f} rad away"
+        )
+        return True
 
     # -- the pick -------------------------------------------------------------------------------
 

@@ -3,8 +3,9 @@
 The robot's collision geometry comes from its model (``robot.collision_model``); the world's
 obstacles are added as geometry objects fixed to the universe joint. Self-collision pairs are
 filtered once per robot (adjacent links that touch at their joint, and pairs that never touch over
-seeded random samples) and cached. Checks run in C++ through a broad-phase manager pool: one call checks a whole batch of
-states (one FK pass each), so a motion validator checks an edge with one Python call.
+seeded random samples) and cached. Checks run in C++ through a broad-phase manager pool: one call
+checks a whole batch of states (one FK pass each), so a motion validator checks an edge with one
+Python call.
 """
 
 from __future__ import annotations

@@ -1,10 +1,17 @@
-"""Next best view: candidate camera poses and the score of what each would reveal.
+"""Next best view: candidate camera poses, the hypotheses of what is still hidden, and scores.
 
 A candidate's score is the number of still-unknown surface samples of the hypothesised
-object (the template placed at the detection's pose) it would see, plus a weighted count of
-unknown voxels in its view (general information gain), minus a weighted motion cost. Seen
-means: inside the image and the depth range, facing the camera, and no occupied voxel on the
-line of sight (:meth:`planning.occupancy.OccupancyGrid.visible`).
+object it would see, plus a weighted count of unknown voxels in its view (general
+information gain), minus a weighted motion cost. Seen means: inside the image and the depth
+range, facing the camera, and no occupied voxel on the line of sight
+(:meth:`planning.occupancy.OccupancyGrid.line_of_sight`); each unknown voxel the line crosses
+may hide it too, so a sample counts with the chance that none does.
+
+The hypothesised object is the template placed at a detection's pose; or, when only a part
+of it has been seen (a cylinder of one of the template's radii), the template placed at every
+pose that part allows (:func:`part_hypotheses`): the part may be any of the template's nodes,
+shifted along its axis within the length still unseen and turned about it. The score is then
+the mean over those hypotheses: the expected number of unknown samples a view would reveal.
 """
 
 from __future__ import annotations
@@ -23,9 +30,19 @@ class NBVConfig(BaseModel):
 
     min_range_m: float = Field(0.35, gt=0, description="nearest depth the camera returns, metres")
     max_range_m: float = Field(1.5, gt=0, description="farthest depth used, metres")
-    unknown_voxel_weight: float = Field(0.05, ge=0, description="score per unknown voxel seen (general gain)")
+    unknown_voxel_weight: float = Field(
+        0.005, ge=0, description="score per unknown voxel seen (general gain; a hypothesis sample scores 1)"
+    )
     motion_weight: float = Field(2.0, ge=0, description="score lost per radian of joint motion (L2)")
-    max_unknown_samples: int = Field(4000, gt=0, description="unknown voxels sampled for the general gain")
+    max_unknown_samples: int = Field(2000, gt=0, description="unknown voxels sampled for the general gain")
+    unknown_occlusion: float = Field(
+        0.1,
+        ge=0,
+        lt=1,
+        description="chance that an unknown voxel where things may lie (ViewScorer's may_hide) hides what is "
+        "behind it on a line of sight (a pile's unknown space holds unseen pipes): a target behind n such "
+        "voxels is seen with (1 - this)^n",
+    )
     seed: int = 0
 
 
@@ -58,12 +75,93 @@ def cylinder_surface(center, axis, radius_m: float, length_m: float, spacing_m: 
     return pts.reshape(-1, 3), np.repeat(normals, n_along, axis=0)
 
 
+def template_surface(template, spacing_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """Surface samples (S, 3) and outward normals (S, 3) of a template's cylinders, in its own frame."""
+    parts = [cylinder_surface(n.center, n.axis, n.radius_m, n.length_m, spacing_m) for n in template.graph.nodes]
+    return np.concatenate([p for p, _ in parts]), np.concatenate([n for _, n in parts])
+
+
+def posed(points: np.ndarray, normals: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Samples and normals moved by one pose (4, 4) or many (H, 4, 4): (S, 3) or (H, S, 3) each."""
+    T = np.asarray(T, float)
+    R, t = T[..., :3, :3], T[..., :3, 3]
+    p = np.einsum("...ij,sj->...si", R, points) + t[..., None, :]
+    n = np.einsum("...ij,sj->...si", R, normals)
+    return p, n
+
+
+def _rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector ``u`` to unit vector ``v``."""
+    c = float(np.dot(u, v))
+    w = np.cross(u, v)
+    s = float(np.linalg.norm(w))
+    if s < 1e-9:
+        if c > 0:
+            return np.eye(3)
+        p = np.cross(u, [1.0, 0, 0] if abs(u[0]) < 0.9 else [0, 1.0, 0])  # half turn about any normal of u
+        p /= np.linalg.norm(p)
+        return 2 * np.outer(p, p) - np.eye(3)
+    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]]) / s
+    return np.eye(3) + s * K + (1 - c) * K @ K
+
+
+def _about(axis: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
+    """Rotations (A, 3, 3) by ``angles_rad`` about the unit ``axis`` (Rodrigues)."""
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    s, c = np.sin(angles_rad)[:, None, None], np.cos(angles_rad)[:, None, None]
+    return np.eye(3) + s * K + (1 - c) * (K @ K)
+
+
+def part_hypotheses(
+    template,
+    center_m: np.ndarray,
+    axis: np.ndarray,
+    length_m: float,
+    radius_m: float,
+    radius_tol_m: float = 0.004,
+    length_tol_m: float = 0.02,
+    angles: int = 12,
+    shift_step_m: float = 0.02,
+) -> np.ndarray:
+    """Template poses (H, 4, 4) under which one seen cylinder is a part of the template.
+
+    The seen cylinder (centre, axis, seen length, radius; base frame) may be any template node
+    of its radius (within ``radius_tol_m``) at least as long as it (within ``length_tol_m``).
+    The node's axis lies on the seen one, either way round; its centre slides along the axis as
+    far as the unseen length allows (in steps of about ``shift_step_m``); and the template turns
+    about the axis in ``angles`` even steps. Nothing about the rest of the scene is checked here.
+    """
+    c = np.asarray(center_m, float)
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    turns = _about(a, np.linspace(0, 2 * np.pi, angles, endpoint=False))
+    poses = []
+    for node in template.graph.nodes:
+        slack = node.length_m - length_m
+        if abs(node.radius_m - radius_m) > radius_tol_m or slack < -length_tol_m:
+            continue
+        n_shift = max(1, int(np.ceil(max(slack, 0.0) / shift_step_m)) + 1)
+        shifts = np.linspace(-max(slack, 0.0) / 2, max(slack, 0.0) / 2, n_shift)
+        u = np.asarray(node.axis, float) / np.linalg.norm(node.axis)
+        for sign in (1.0, -1.0):
+            R = turns @ _rotation_between(u, sign * a)  # (A, 3, 3)
+            for s in shifts:
+                T = np.tile(np.eye(4), (angles, 1, 1))
+                T[:, :3, :3] = R
+                T[:, :3, 3] = c + s * a - R @ np.asarray(node.center, float)
+                poses.append(T)
+    return np.concatenate(poses) if poses else np.zeros((0, 4, 4))
+
+
 @dataclass(frozen=True)
 class ViewScore:
-    """The score of one candidate and its parts."""
+    """The score of one candidate and its parts.
+
+    ``hypothesis_unknown_seen`` is the (expected, over the hypotheses) number of unknown
+    surface samples of the hypothesised object the view would see.
+    """
 
     score: float
-    hypothesis_unknown_seen: int
+    hypothesis_unknown_seen: float
     unknown_voxels_seen: int
     motion_rad: float
 
@@ -86,6 +184,98 @@ def in_view(points_base: np.ndarray, T_base_camera: np.ndarray, intrinsics, cfg:
     )
 
 
+class ViewScorer:
+    """Scores candidate views against one grid and one set of hypotheses (built once per choice).
+
+    Args:
+        grid: the occupancy grid.
+        intrinsics: the camera's.
+        hypothesis_points: surface samples of the hypothesised object, (S, 3) for one
+            hypothesis or (H, S, 3) for H equally likely ones; voxel centres (S, 3) for a volume.
+        hypothesis_normals: their outward normals, same shape; None for a volume (every
+            sample counts whichever way it faces).
+        config: weights and ranges.
+        states: ``grid.states()`` if already at hand.
+        may_hide: grid-shaped bool, where unknown space may hold an unseen object (e.g. inside
+            the bin): each such unknown voxel on a line of sight may hide the target
+            (``config.unknown_occlusion``). None: unknown space never hides.
+    """
+
+    def __init__(
+        self,
+        grid: OccupancyGrid,
+        intrinsics,
+        hypothesis_points: np.ndarray,
+        hypothesis_normals: np.ndarray | None = None,
+        config: NBVConfig | None = None,
+        states: np.ndarray | None = None,
+        may_hide: np.ndarray | None = None,
+    ):
+        self.grid, self.intrinsics, self.may_hide = grid, intrinsics, may_hide
+        self.cfg = cfg = config or NBVConfig()
+        self.states = grid.states() if states is None else states
+        flat_states = self.states.reshape(-1)
+        pts = np.asarray(hypothesis_points, float).reshape(-1, 3)
+        groups = 1 if np.ndim(hypothesis_points) < 3 else int(np.shape(hypothesis_points)[0])
+        per = len(pts) // max(groups, 1)
+        self.n_hypotheses = groups
+        hyp = np.repeat(np.arange(groups), per)
+        normals = None if hypothesis_normals is None else np.asarray(hypothesis_normals, float).reshape(-1, 3)
+        flat, inside = grid.index(pts)
+        # only still-unknown samples can be revealed (outside the grid nothing is known either)
+        unknown = ~inside | (flat_states[np.where(inside, flat, 0)] == UNKNOWN)
+        self._pts, self._hyp = pts[unknown], hyp[unknown]
+        self._normals = None if normals is None else normals[unknown]
+        # visibility is the same for every sample in one voxel: ray cast once per voxel
+        key = np.where(inside[unknown], flat[unknown], -1 - np.arange(int(unknown.sum())))
+        _, self._first, self._voxel_of = np.unique(key, return_index=True, return_inverse=True)
+        self._volume_margin = 0.75  # a voxel target: blocked by any occupied voxel before its own
+        centres = grid.centers(np.flatnonzero(flat_states == UNKNOWN))
+        self._unknown_scale = 1.0
+        if len(centres) > cfg.max_unknown_samples:
+            pick = np.random.default_rng(cfg.seed).choice(len(centres), cfg.max_unknown_samples, replace=False)
+            self._unknown_scale = len(centres) / cfg.max_unknown_samples
+            centres = centres[pick]
+        self._unknown = centres
+
+    @property
+    def unknown_samples(self) -> np.ndarray:
+        """The hypothesis samples still unknown (M, 3): where the hidden rest may be."""
+        return self._pts
+
+    def _chance_seen(self, targets: np.ndarray, eye: np.ndarray, margin_voxels: float) -> np.ndarray:
+        """Chance (N,) that a camera at ``eye`` sees each target: 0 behind an occupied voxel."""
+        if self.may_hide is None:
+            return self.grid.visible(targets, eye, self.states, margin_voxels).astype(float)
+        clear, unknown = self.grid.line_of_sight(targets, eye, self.states, margin_voxels, self.may_hide)
+        return clear * (1.0 - self.cfg.unknown_occlusion) ** unknown
+
+    def score(self, T_base_camera: np.ndarray, motion_rad: float = 0.0) -> ViewScore:
+        """The score of a camera at ``T_base_camera`` reached by ``motion_rad`` of joint motion."""
+        cfg = self.cfg
+        T = np.asarray(T_base_camera, float)
+        eye = T[:3, 3]
+        hyp_seen = 0.0
+        if len(self._pts):
+            cand = in_view(self._pts, T, self.intrinsics, cfg)
+            if self._normals is not None:
+                cand &= np.einsum("ij,ij->i", self._normals, eye - self._pts) > 0
+            if cand.any():
+                voxels = np.unique(self._voxel_of[cand])
+                seen_voxel = np.zeros(len(self._first))
+                margin = 1.5 if self._normals is not None else self._volume_margin
+                seen_voxel[voxels] = self._chance_seen(self._pts[self._first[voxels]], eye, margin)
+                seen = np.where(cand, seen_voxel[self._voxel_of], 0.0)
+                hyp_seen = float(np.bincount(self._hyp, weights=seen, minlength=self.n_hypotheses).mean())
+        mask = in_view(self._unknown, T, self.intrinsics, cfg)
+        unk_seen = 0
+        if mask.any():
+            vis = self._chance_seen(self._unknown[mask], eye, self._volume_margin)
+            unk_seen = round(self._unknown_scale * float(vis.sum()))
+        score = hyp_seen + cfg.unknown_voxel_weight * unk_seen - cfg.motion_weight * motion_rad
+        return ViewScore(float(score), hyp_seen, unk_seen, float(motion_rad))
+
+
 def score_view(
     grid: OccupancyGrid,
     T_base_camera: np.ndarray,
@@ -96,36 +286,6 @@ def score_view(
     config: NBVConfig | None = None,
     states: np.ndarray | None = None,
 ) -> ViewScore:
-    """Score one candidate view (see the module's docstring).
-
-    ``hypothesis_normals`` None: the hypothesis is a volume (voxel centres), not a surface, and
-    every sample counts whichever way it faces.
-    """
-    cfg = config or NBVConfig()
-    states = grid.states() if states is None else states
-    eye = np.asarray(T_base_camera)[:3, 3]
-    hyp_seen = 0
-    if len(hypothesis_points):
-        pts = np.asarray(hypothesis_points, float)
-        facing = (
-            np.ones(len(pts), bool)
-            if hypothesis_normals is None
-            else np.einsum("ij,ij->i", hypothesis_normals, eye - pts) > 0
-        )
-        flat, inside = grid.index(pts)
-        unknown = ~inside | (states.reshape(-1)[flat] == UNKNOWN)
-        cand = facing & unknown & in_view(pts, T_base_camera, intrinsics, cfg)
-        if cand.any():
-            hyp_seen = int(grid.visible(pts[cand], eye, states).sum())
-    unknown_centres = grid.centers(np.flatnonzero(states.reshape(-1) == UNKNOWN))
-    if len(unknown_centres) > cfg.max_unknown_samples:
-        rng = np.random.default_rng(cfg.seed)
-        pick = rng.choice(len(unknown_centres), cfg.max_unknown_samples, replace=False)
-        scale = len(unknown_centres) / cfg.max_unknown_samples
-        unknown_centres = unknown_centres[pick]
-    else:
-        scale = 1.0
-    mask = in_view(unknown_centres, T_base_camera, intrinsics, cfg)
-    unk_seen = round(scale * float(grid.visible(unknown_centres[mask], eye, states).sum())) if mask.any() else 0
-    score = hyp_seen + cfg.unknown_voxel_weight * unk_seen - cfg.motion_weight * motion_rad
-    return ViewScore(float(score), hyp_seen, unk_seen, float(motion_rad))
+    """Score one candidate view (see the module's docstring and :class:`ViewScorer`)."""
+    scorer = ViewScorer(grid, intrinsics, hypothesis_points, hypothesis_normals, config, states)
+    return scorer.score(T_base_camera, motion_rad)

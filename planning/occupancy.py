@@ -134,24 +134,53 @@ class OccupancyGrid:
         return centres
 
     def visible(
-        self, targets_base: np.ndarray, origin_base: np.ndarray, states: np.ndarray | None = None
+        self,
+        targets_base: np.ndarray,
+        origin_base: np.ndarray,
+        states: np.ndarray | None = None,
+        margin_voxels: float = 1.5,
     ) -> np.ndarray:
         """Which targets (N, 3) a sensor at ``origin_base`` would see: no occupied voxel between.
 
-        The target's own voxel and the one before it do not block (a surface point sits in an
-        occupied or unknown voxel). Pass ``states`` (from :meth:`states`) to reuse it across calls.
+        The last ``margin_voxels`` of each line of sight do not block: 1.5 (the default) spares
+        the target's own voxel and the one before it, for a surface point, which sits in an
+        occupied or unknown voxel; a voxel centre as the target needs only its own (0.75), else
+        the unknown inside of a seen pipe would count as visible from where it was seen.
+        Pass ``states`` (from :meth:`states`) to reuse it across calls.
+        """
+        return self.line_of_sight(targets_base, origin_base, states, margin_voxels)[0]
+
+    def line_of_sight(
+        self,
+        targets_base: np.ndarray,
+        origin_base: np.ndarray,
+        states: np.ndarray | None = None,
+        margin_voxels: float = 1.5,
+        counted: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per target (N, 3): no occupied voxel on the line of sight (N,) bool, and the unknown
+        voxels it crosses (N,) float (half-voxel samples counted as halves).
+
+        ``margin_voxels`` and ``states`` as in :meth:`visible`; ``counted`` (grid-shaped bool):
+        only unknown voxels there are counted (None: all of them).
         """
         targets = np.asarray(targets_base, float).reshape(-1, 3)
         if not len(targets):
-            return np.zeros(0, bool)
+            return np.zeros(0, bool), np.zeros(0)
         states = (self.states() if states is None else states).reshape(-1)
         origin = np.asarray(origin_base, float).reshape(3)
         d = targets - origin
         length = np.linalg.norm(d, axis=1)
         step = 0.5 * self.voxel_m
         t = np.arange(int(np.ceil(length.max() / step))) * step
-        keep = t[None, :] < (length[:, None] - 1.5 * self.voxel_m)
+        keep = t[None, :] < (length[:, None] - margin_voxels * self.voxel_m)
         s = origin + (d / length[:, None])[:, None, :] * t[None, :, None]
         flat, inside = self.index(s.reshape(-1, 3))
-        blocked = (states[flat] == OCCUPIED) & inside & keep.reshape(-1)
-        return ~blocked.reshape(len(targets), -1).any(axis=1)
+        on_ray = inside & keep.reshape(-1)
+        state = states[flat]
+        blocked = ((state == OCCUPIED) & on_ray).reshape(len(targets), -1).any(axis=1)
+        unknown = (state == UNKNOWN) & on_ray
+        if counted is not None:
+            unknown &= counted.reshape(-1)[flat]
+        unknown = unknown.reshape(len(targets), -1).sum(axis=1) * 0.5
+        return ~blocked, unknown

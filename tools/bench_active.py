@@ -6,6 +6,14 @@ completeness goal or the budget is spent: next best view, random reachable views
 circle of views around the box. The hand-eye given to the loop is the true one moved by a
 calibration-sized error (0.6 mm, 0.2 degree: what ``activepick demo`` measures after its
 board calibration), so the views' poses are as good as a calibrated rig's, not perfect.
+
+A run that never completes counts as the budget plus one view. The ``at_target`` figures count
+a run as complete only when its complete detection lies within 3 cm of the true T: a wrong
+detection that ends a run early is not a success there. Each run that fails gets a cause from
+the simulator's truth (the share of each T part's camera-facing surface in sight, per view):
+``false detection`` (complete, but not at the T), ``part never in sight`` (a part never more
+than 30 % in sight in any view taken), ``seen, not detected`` (every part well in sight in some
+view, yet no complete detection).
 """
 
 from __future__ import annotations
@@ -25,6 +33,41 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal", type=float, default=0.9, help="completeness that ends a run")
 
 
+class _Truth:
+    """A camera that measures, per frame, how much of each of the target's parts is truly in sight."""
+
+    def __init__(self, camera, scene, target_index: int):
+        self.camera, self.scene, self.target_index = camera, scene, target_index
+        self.visible_per_part: list[list[float]] = []
+
+    @property
+    def intrinsics(self):
+        return self.camera.intrinsics
+
+    def capture(self):
+        from perception.sim.occlusion import target_visibility
+
+        frame = self.camera.capture()
+        truth = self.camera.last_truth
+        vis = target_visibility(
+            self.scene, self.target_index, truth.T_base_camera, self.intrinsics, render=truth.render
+        )
+        self.visible_per_part.append([float(v) for v in vis.per_part])
+        return frame
+
+
+def _cause(r: dict) -> str:
+    """Why a run did not end complete at the true T (from the simulator's truth)."""
+    if r["complete"] and r["found_at_target"]:
+        return "ok"
+    if r["complete"]:
+        return "false detection"
+    best = np.max(np.array(r["visible_per_view"]), axis=0)  # per part, its best view
+    if best.min() < 0.3:
+        return "part never in sight"
+    return "seen, not detected"
+
+
 def _run_one(robot, seed: int, strategy: str, budget: int, goal: float, first, hidden, template) -> dict:
     from perception.sim.noise import NoiseConfig
     from planning.active import ActiveConfig, ActivePerception
@@ -34,7 +77,9 @@ def _run_one(robot, seed: int, strategy: str, budget: int, goal: float, first, h
     rig = make_rig(seed, q0=first.q, robot=robot)
     X = perturbed_pose(rig.X_true, 0.0006, math.radians(0.2), np.random.default_rng([seed, 5]))
     scene = hidden.scene
-    camera = rig.camera(scene.meshes(), noise=NoiseConfig(model="blensor", sigma_px=0.1))
+    camera = _Truth(
+        rig.camera(scene.meshes(), noise=NoiseConfig(model="blensor", sigma_px=0.1)), scene, hidden.target_index
+    )
     workcell = workcell_of(scene)
     cfg = ActiveConfig(strategy=strategy, max_views=budget, completeness_goal=goal, seed=seed)
     result = ActivePerception(rig.robot, rig.arm, camera, X, template, workcell, cfg).run(pick=False)
@@ -52,6 +97,7 @@ def _run_one(robot, seed: int, strategy: str, budget: int, goal: float, first, h
         "found_at_target": bool(found),
         "completeness_per_view": [v.completeness for v in result.views],
         "timings_s": result.timings_s,
+        "visible_per_view": camera.visible_per_part,
     }
 
 
@@ -73,30 +119,40 @@ def run(args: argparse.Namespace) -> dict:
         hidden = hidden_target_scene(seed, first.T_base_camera, HiddenTargetConfig(target_radius_m=0.012))
         template = template_from_model(hidden.scene.objects[hidden.target_index].model, name="tee")
         for strategy in args.strategies:
-            runs.append(
-                {
-                    **_run_one(robot, seed, strategy, args.budget, args.goal, first, hidden, template),
-                    "visible_from_first_view": hidden.visible_fraction,
-                }
-            )
+            run = _run_one(robot, seed, strategy, args.budget, args.goal, first, hidden, template)
+            runs.append({**run, "visible_from_first_view": hidden.visible_fraction, "cause": _cause(run)})
 
     summary = {}
     for strategy in args.strategies:
         rs = [r for r in runs if r["strategy"] == strategy]
         # a run that never completes counts as needing one view more than the budget
         needed = np.array([r["views"] if r["complete"] else args.budget + 1 for r in rs], float)
+        # the same, counting only a complete detection at the true T (a wrong one ends a run early)
+        needed_true = np.array([r["views"] if r["complete"] and r["found_at_target"] else args.budget + 1 for r in rs])
         summary[strategy] = {
             "scenes": len(rs),
             "views_needed_mean": float(needed.mean()),
             "views_needed_median": float(np.median(needed)),
+            "views_needed_at_target_mean": float(needed_true.mean()),
             "complete_within_budget": float(np.mean([r["complete"] for r in rs])),
+            "complete_at_target_within_budget": float(np.mean([r["complete"] and r["found_at_target"] for r in rs])),
             "complete_within_4_views": float(np.mean([r["complete"] and r["views"] <= 4 for r in rs])),
             "found_within_4_views": float(np.mean([r["found_at_target"] and r["views"] <= 4 for r in rs])),
             "loop_s_median": float(np.median([sum(r["timings_s"].values()) for r in rs])),
+            "causes": {c: sum(r["cause"] == c for r in rs) for c in sorted({r["cause"] for r in rs})},
         }
-    out = {"scenes": args.scenes, "budget": args.budget, "goal": args.goal, "summary": summary, "runs": runs}
+    out = {
+        "scenes": args.scenes,
+        "first_seed": args.seed,
+        "budget": args.budget,
+        "goal": args.goal,
+        "summary": summary,
+        "runs": runs,
+    }
     if "nbv" in summary and "circle" in summary:
         c, n = summary["circle"]["views_needed_mean"], summary["nbv"]["views_needed_mean"]
         out["nbv_fewer_views_than_circle"] = float(1 - n / c)
+        c, n = summary["circle"]["views_needed_at_target_mean"], summary["nbv"]["views_needed_at_target_mean"]
+        out["nbv_fewer_views_than_circle_at_target"] = float(1 - n / c)
     out["targets"] = {"nbv_fewer_views_than_circle": 0.30, "nbv_found_within_4_views": 0.95}
     return out

@@ -17,12 +17,25 @@ from pathlib import Path
 
 import numpy as np
 
+from tools.errors import ToolError
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/demo"), help="folder for report.json and pictures")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random choice")
     parser.add_argument("--strategy", choices=("nbv", "random", "circle"), default="nbv", help="how to choose views")
     parser.add_argument("--max-views", type=int, default=4, help="view budget, the first view included")
+    parser.add_argument(
+        "--calibration",
+        type=Path,
+        default=None,
+        help="hand-eye JSON to use instead of calibrating (as `activepick calibrate --json` writes it)",
+    )
+    parser.add_argument(
+        "--recalibrate",
+        action="store_true",
+        help="calibrate on the board even when this rig's calibration is cached (it is saved again)",
+    )
 
 
 def _pose_error(T_est: np.ndarray, T_true: np.ndarray) -> dict:
@@ -55,9 +68,21 @@ def run(args: argparse.Namespace) -> int:
     from planning.active import ActiveConfig, ActivePerception
     from tools.bench import peak_rss_mb
     from tools.demo_report import detection_error, draw_demo, grasp_check
-    from tools.rig import calibrate_on_board, can_pick, free_reach, make_rig, workcell_of
+    from tools.rig import (
+        calibration_cache_dir,
+        can_pick,
+        free_reach,
+        load_calibration,
+        make_rig,
+        rig_calibration,
+        workcell_of,
+    )
     from tools.scan import ik_reach
 
+    if args.max_views < 1:
+        raise ToolError(f"--max-views must be >= 1, got {args.max_views}")
+    if args.calibration is not None and not args.calibration.is_file():
+        raise FileNotFoundError(f"calibration file not found: {args.calibration}")
     t_start = time.perf_counter()
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -74,22 +99,36 @@ def run(args: argparse.Namespace) -> int:
         "rig", f"Cyton, true hand-eye {_pose_error(rig.X_nominal, rig.X_true)['translation_mm']:.1f} mm off the URDF's"
     )
     t0 = time.perf_counter()
-    cal = calibrate_on_board(rig, out / "calibration", views=10, seed=args.seed, progress=lambda s: None)
+    if args.calibration is not None:
+        cal = load_calibration(args.calibration)
+    else:  # calibrate once per rig: a second run reuses the saved result
+        cal = rig_calibration(
+            rig,
+            out / "calibration",
+            calibration_cache_dir(),
+            views=10,
+            seed=args.seed,
+            reuse=not args.recalibrate,
+            progress=lambda s: None,
+        )
     X = cal.T_flange_camera
+    corner_rms = [float("nan") if r is None else float(r) for r in cal.summary.get("corner_rms_px", [])]
     stages["calibrate"] = {
-        "views": len(cal.corner_rms_px),
+        "source": cal.source,
+        "file": None if cal.path is None else str(cal.path),
+        "views": len(corner_rms),
         "error_vs_truth": _pose_error(X, rig.X_true),
         "nominal_error_vs_truth": _pose_error(rig.X_nominal, rig.X_true),
-        "std_trans_mm": (1e3 * cal.std_trans_m).tolist(),
-        "std_rot_deg": np.degrees(cal.std_rot_rad).tolist(),
-        "corner_rms_px": [float(x) for x in cal.corner_rms_px],
+        "std_trans_mm": cal.summary.get("std_trans_mm"),
+        "std_rot_deg": cal.summary.get("std_rot_deg"),
+        "corner_rms_px": corner_rms,
         "time_s": time.perf_counter() - t0,
     }
     e = stages["calibrate"]["error_vs_truth"]
+    how = {"board": f"from {len(corner_rms)} board views", "cache": f"cached, {cal.path}", "file": f"from {cal.path}"}
     stage(
         "calibrate",
-        f"hand-eye from {len(cal.corner_rms_px)} board views: {e['translation_mm']:.2f} mm, "
-        f"{e['rotation_deg']:.3f} deg from the truth",
+        f"hand-eye {how[cal.source]}: {e['translation_mm']:.2f} mm, {e['rotation_deg']:.3f} deg from the truth",
     )
 
     # 2. the scene: a T partly hidden from the first view

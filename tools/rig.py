@@ -163,3 +163,103 @@ def calibrate_on_board(rig: SimRig, out_dir: Path, views: int = 10, seed: int = 
             rec.add(frame.depth, rig.arm.read_q(), frame.time_s, board_image=camera.capture_board(board, T_base_board))
             progress(f"  board view {k + 1}/{len(plan)}")
     return calibrate_hand_eye(read_recording(out_dir), robot)
+
+
+# ----------------------------------------------------------------------------- saved calibrations
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A hand-eye the loop can use: the estimate, its covariance and where it came from.
+
+    Attributes:
+        T_flange_camera: (4, 4) the hand-eye.
+        cov: (6, 6) its covariance (GTSAM tangent order), or None when the file has none.
+        source: ``"board"`` (calibrated now), ``"cache"`` (this rig's earlier run) or ``"file"``.
+        path: the file it was read from or written to.
+        summary: the rest of the file (views' residuals, mode, ...), as written.
+    """
+
+    T_flange_camera: np.ndarray
+    cov: np.ndarray | None
+    source: str
+    path: Path | None
+    summary: dict
+
+
+def load_calibration(path: Path, source: str = "file") -> Calibration:
+    """Read a hand-eye JSON as ``activepick calibrate --json`` writes it.
+
+    Raises:
+        ToolError: when the file is not JSON, has no ``T_flange_camera``, or holds a matrix that is
+            not a finite rigid transform, or a ``cov`` that is not a (6, 6) symmetric matrix.
+    """
+    import json
+
+    from tools.errors import ToolError
+
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ToolError(f"calibration {path}: not JSON ({e})") from e
+    if not isinstance(d, dict) or "T_flange_camera" not in d:
+        raise ToolError(f"calibration {path}: no 'T_flange_camera' (write one with `activepick calibrate --json`)")
+    T = np.asarray(d["T_flange_camera"], float)
+    rigid = (
+        T.shape == (4, 4)
+        and np.all(np.isfinite(T))
+        and np.allclose(T[3], [0, 0, 0, 1])
+        and np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-6)
+        and np.linalg.det(T[:3, :3]) > 0
+    )
+    if not rigid:
+        raise ToolError(f"calibration {path}: T_flange_camera must be a 4x4 rigid transform, got {T.tolist()}")
+    cov = d.get("cov")
+    if cov is not None:
+        cov = np.asarray(cov, float)
+        if cov.shape != (6, 6) or not np.all(np.isfinite(cov)) or not np.allclose(cov, cov.T, atol=1e-12):
+            raise ToolError(f"calibration {path}: cov must be a symmetric 6x6 matrix, got shape {cov.shape}")
+    rest = {k: v for k, v in d.items() if k not in ("T_flange_camera", "cov")}
+    return Calibration(T, cov, source, path, rest)
+
+
+def calibration_cache_dir() -> Path:
+    """``$ACTIVEPICK_CACHE/calibration`` or ``~/.cache/activepick/calibration``."""
+    import os
+
+    root = os.environ.get("ACTIVEPICK_CACHE")
+    return (Path(root) if root else Path.home() / ".cache" / "activepick") / "calibration"
+
+
+def rig_calibration(
+    rig: SimRig,
+    recording_dir: Path,
+    cache_dir: Path | None,
+    views: int = 10,
+    seed: int = 0,
+    reuse: bool = True,
+    progress=print,
+) -> Calibration:
+    """This rig's board calibration: read from ``cache_dir`` when an earlier run saved it, else made.
+
+    The simulated rig's hand-eye and joint errors are drawn from its seed, so the cache is keyed
+    by the robot, the rig's seed, the board views and their seed; a real rig would key it by the
+    camera's mounting instead. ``cache_dir`` None: always calibrate, save nothing; ``reuse``
+    False: calibrate and overwrite the saved one.
+    """
+    import json
+
+    key = f"sim-{rig.robot.name}-seed{rig.seed}-views{views}-calib{seed}.json"
+    path = None if cache_dir is None else Path(cache_dir) / key
+    if reuse and path is not None and path.is_file():
+        return load_calibration(path, source="cache")
+    res = calibrate_on_board(rig, recording_dir, views=views, seed=seed, progress=progress)
+    summary = {"recording": str(recording_dir), **res.to_dict()}
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(summary, indent=2) + "\n")
+        tmp.replace(path)
+    rest = {k: v for k, v in summary.items() if k not in ("T_flange_camera", "cov")}
+    return Calibration(res.T_flange_camera, res.cov, "board", path, rest)

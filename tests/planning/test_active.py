@@ -35,3 +35,25 @@ def test_loop_ends_on_its_budget_when_the_target_is_absent():
     assert not np.allclose(result.views[0].q, result.views[1].q)
     assert (result.grid.states() == UNKNOWN).sum() < 0.8 * unknown_before
     assert any(line.startswith("next view") for line in lines)
+
+
+@pytest.mark.slow
+def test_the_circle_baseline_walks_around_the_box_and_never_repeats_a_view():
+    from tools.rig import free_reach, make_rig, workcell_of
+    from tools.scan import ik_reach
+
+    scene = generate_scene(SceneConfig(n_objects=2, kinds=("straight",)), seed=5)
+    rig = make_rig(5)
+    first = default_first_view(free_reach(rig.robot, ik_reach(rig.robot), scene.config), q_start=rig.robot.neutral_q())
+    rig.arm.move_to(first.q)
+    workcell = workcell_of(scene)
+    template = template_from_model(cross_pipe(radius_m=0.015, length_m=0.16), name="cross")  # not in the scene
+    cfg = ActiveConfig(strategy="circle", max_views=3, align=False)
+    loop = ActivePerception(rig.robot, rig.arm, rig.camera(scene.meshes()), rig.X_true, template, workcell, cfg)
+    result = loop.run(pick=False)
+    assert result.stop_reason == "budget" and len(result.views) == 3
+    c = workcell.box_center_base
+    az = [np.arctan2(*(v.T_base_camera[:2, 3] - c[:2])[::-1]) for v in result.views]
+    steps = np.diff(np.unwrap(az))
+    # each view at a later azimuth of the circle: at least one 30-degree step on (5 degrees for the arm's errors)
+    assert np.all(steps > np.radians(25)), np.degrees(steps)

@@ -1,5 +1,7 @@
 """Next best view: a view that sees the hidden part of a hypothesis scores above one that does not."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -50,3 +52,83 @@ def test_views_around_look_at_the_target():
         d = np.array([0.3, 0.0, 0.1]) - T[:3, 3]
         np.testing.assert_allclose(T[:3, 2], d / np.linalg.norm(d), atol=1e-12)
         assert np.linalg.norm(d) == pytest.approx(0.6)
+
+
+def _tee_template():
+    """A T in its own frame as the matcher's templates are: run along x, branch along +y from the run's axis."""
+    from perception.graph import CylinderGraph, Node
+
+    run = Node(0, 0.012, 0.16, np.zeros(3), np.array([1.0, 0, 0]))
+    branch = Node(1, 0.012, 0.08, np.array([0, 0.04, 0]), np.array([0, 1.0, 0]))
+    return SimpleNamespace(name="tee", graph=CylinderGraph((run, branch), ((0, 1, 0.04),)))
+
+
+def _true_pose() -> np.ndarray:
+    T = look_at(np.array([0.3, 0.1, 0.2]), np.array([0.6, -0.2, 0.0]))  # any rigid pose
+    return T
+
+
+@pytest.mark.parametrize("seen_node", [0, 1])
+def test_a_seen_part_hypotheses_hold_the_true_pose(seen_node):
+    from planning.nbv import part_hypotheses
+
+    template, T = _tee_template(), _true_pose()
+    node = template.graph.nodes[seen_node]
+    # 60 % of the node seen, off-centre: the seen centre lies 0.2 of its length from the true one
+    axis = T[:3, :3] @ node.axis
+    seen_center = T[:3, :3] @ node.center + T[:3, 3] + 0.2 * node.length_m * axis
+    poses = part_hypotheses(template, seen_center, axis, 0.6 * node.length_m, node.radius_m, angles=12)
+    assert len(poses) >= 12
+
+    def on_axis(P, n) -> bool:
+        off = P[:3, :3] @ n.center + P[:3, 3] - seen_center
+        parallel = abs(abs(float((P[:3, :3] @ n.axis) @ axis)) - 1) < 1e-9
+        return parallel and np.linalg.norm(off - (off @ axis) * axis) < 1e-9
+
+    # every pose puts one of the template's nodes (the seen one, or another long enough) on the seen axis
+    assert all(any(on_axis(P, n) for n in template.graph.nodes) for P in poses)
+    # the nearest hypothesis places every node within 1.5 cm of the truth (30 deg turns, 2 cm shifts)
+    err = [
+        max(np.linalg.norm((P[:3, :3] - T[:3, :3]) @ n.center + P[:3, 3] - T[:3, 3]) for n in template.graph.nodes)
+        for P in poses
+    ]
+    assert min(err) < 0.015
+
+
+def test_the_score_over_hypotheses_is_their_mean():
+    from planning.nbv import ViewScorer
+
+    grid, pts, normals = _scene()
+    T = look_at(np.array([1.25, 0.0, 0.3]), np.array([0.7, 0.0, 0.0]))
+    hidden = pts
+    outside = pts + np.array([0.0, 0.0, 5.0])  # far out of view: never seen
+    cfg = NBVConfig(unknown_voxel_weight=0.0)
+    one = ViewScorer(grid, K, hidden, normals, cfg).score(T).hypothesis_unknown_seen
+    two = ViewScorer(grid, K, np.stack([hidden, outside]), np.stack([normals, normals]), cfg).score(T)
+    assert one > 0.3 * len(pts)
+    assert two.hypothesis_unknown_seen == pytest.approx(one / 2)
+
+
+def test_the_inside_of_a_seen_wall_is_not_counted_as_visible_gain():
+    grid, _, _ = _scene()
+    # the voxel just behind the wall (x = 0.53) stays unknown: seen from where the wall was seen, it is hidden
+    behind = np.array([[0.53, 0.0, 0.0]])
+    assert not grid.visible(behind, np.zeros(3), margin_voxels=0.75).any()
+    s = score_view(grid, look_at(np.zeros(3), np.array([1.0, 0, 0])), K, np.zeros((0, 3)), None)
+    from_far_side = score_view(
+        grid, look_at(np.array([1.25, 0.0, 0.0]), np.array([0.5, 0, 0])), K, np.zeros((0, 3)), None
+    )
+    assert from_far_side.unknown_voxels_seen > 5 * max(s.unknown_voxels_seen, 1)
+
+
+def test_unknown_space_where_things_may_lie_makes_a_view_less_sure():
+    from planning.nbv import ViewScorer
+
+    grid, pts, normals = _scene()
+    T = look_at(np.array([1.25, 0.0, 0.3]), np.array([0.7, 0.0, 0.0]))  # looks across unknown space
+    cfg = NBVConfig(unknown_voxel_weight=0.0, unknown_occlusion=0.1)
+    sure = ViewScorer(grid, K, pts, normals, cfg).score(T).hypothesis_unknown_seen
+    pile = np.ones(grid.shape, bool)  # unknown space anywhere may hold something
+    unsure = ViewScorer(grid, K, pts, normals, cfg, may_hide=pile).score(T).hypothesis_unknown_seen
+    # ~0.5 m of unknown (2 cm voxels) before the pipe: each sample is seen with 0.9^~25 (< 0.1)
+    assert 0 < unsure < 0.1 * sure

@@ -50,3 +50,16 @@ def test_bad_bounds_are_refused():
         OccupancyGrid((0, 0, 0), (1, 1, 0))
     with pytest.raises(PlanningInputError, match="voxel_m"):
         OccupancyGrid((0, 0, 0), (1, 1, 1), voxel_m=0)
+
+
+def test_line_of_sight_counts_the_unknown_it_crosses(grid_after_wall):
+    grid = grid_after_wall
+    target, eye = np.array([[0.7, 0.0, 0.0]]), np.array([0.88, 0.0, 0.0])
+    clear, unknown = grid.line_of_sight(target, eye)
+    # from beyond the wall nothing was seen: 18 cm of unknown less the 1.5-voxel margin, in 2 cm voxels
+    assert clear[0] and unknown[0] == pytest.approx((0.18 - 0.03) / 0.02, abs=1.0)
+    none = np.zeros(grid.shape, bool)
+    assert grid.line_of_sight(target, eye, counted=none)[1][0] == 0
+    # through the free space before the wall, then the wall itself: blocked
+    clear, unknown = grid.line_of_sight(np.array([[0.7, 0.0, 0.0]]), np.zeros(3))
+    assert not clear[0]

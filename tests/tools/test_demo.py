@@ -9,9 +9,11 @@ from tools.cli import main
 
 @pytest.mark.slow
 def test_demo_report_holds_every_section(tmp_path):
-    rc = main(["demo", "--out", str(tmp_path), "--seed", "0"])
+    # --recalibrate: calibrate on the board even when an earlier run cached this rig's calibration
+    rc = main(["demo", "--out", str(tmp_path), "--seed", "0", "--recalibrate"])
     report = json.loads((tmp_path / "report.json").read_text())
     assert set(report["stages"]) == {"calibrate", "scene", "active", "parse", "detect", "grasp"}
+    assert report["stages"]["calibrate"]["source"] == "board"
     cal = report["stages"]["calibrate"]["error_vs_truth"]
     assert cal["translation_mm"] < 2.0 and cal["rotation_deg"] < 0.3  # vs 5 mm / 2 deg nominal error
     active = report["stages"]["active"]

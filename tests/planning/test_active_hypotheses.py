@@ -1,0 +1,68 @@
+"""Where the rest of a partly seen T may be: part hypotheses pruned by seen-free space and the box."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from perception.camera import Intrinsics
+from perception.graph import CylinderGraph, Node
+from planning.active import ActiveConfig, ActivePerception, Workcell
+
+FLOOR_Z = -0.2
+R = 0.012
+
+
+@pytest.fixture(scope="module")
+def cyton():
+    from robot import load_robot
+
+    return load_robot("cyton")
+
+
+def _loop(cyton) -> ActivePerception:
+    """A loop over a 30 x 25 cm box; arm and camera stand-ins (nothing is captured here)."""
+    T_box = np.eye(4)
+    T_box[:3, 3] = (0.3, 0.0, FLOOR_Z)
+    T_table = np.eye(4)
+    T_table[:3, 3] = (0.3, 0.0, FLOOR_Z - 0.01)
+    workcell = Workcell(T_box, (0.3, 0.25, 0.1), 0.01, T_table, (0.8, 0.8))
+    run = Node(0, R, 0.16, np.zeros(3), np.array([1.0, 0, 0]))
+    branch = Node(1, R, 0.08, np.array([0, 0.04, 0]), np.array([0, 1.0, 0]))
+    template = SimpleNamespace(name="tee", graph=CylinderGraph((run, branch), ((0, 1, 0.04),)))
+    arm = SimpleNamespace(joint_names=cyton.joint_names, read_q=lambda: cyton.neutral_q())
+    camera = SimpleNamespace(intrinsics=Intrinsics.preset("xtion"))
+    return ActivePerception(cyton, arm, camera, np.eye(4), template, workcell, ActiveConfig(grid_voxel_m=0.01))
+
+
+def test_only_the_hypotheses_in_unseen_space_survive(cyton):
+    """A T on the floor, its run seen from above, its branch (+y) in a shadow: where can the branch be?"""
+    loop = _loop(cyton)
+    z_axis = FLOOR_Z + R
+    # seen: the floor around the T, except the branch's shadow (x 0.27..0.33, y 0..0.09), and the run's top
+    g = np.arange(-0.14, 0.14, 0.004)
+    x, y = np.meshgrid(0.3 + g, g * 0.85)
+    floor = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, FLOOR_Z)])
+    shadow = (np.abs(floor[:, 0] - 0.3) < 0.03) & (floor[:, 1] > -0.005) & (floor[:, 1] < 0.09)
+    under_run = (np.abs(floor[:, 0] - 0.3) < 0.08) & (np.abs(floor[:, 1]) < R)
+    s, phi = np.meshgrid(np.arange(-0.08, 0.08, 0.004), np.linspace(0.2, np.pi - 0.2, 12))
+    run_top = np.column_stack([0.3 + s.ravel(), R * np.cos(phi.ravel()), z_axis + R * np.sin(phi.ravel())])
+    loop.grid.integrate(np.vstack([floor[~shadow & ~under_run], run_top]), origin_base=np.array([0.3, 0.0, 0.35]))
+    seen_run = SimpleNamespace(
+        center=np.array([0.3, 0.0, z_axis]), axis=np.array([1.0, 0, 0]), length_m=0.16, radius_m=R
+    )
+    loop._last_scene = SimpleNamespace(cylinders=[seen_run])
+
+    parts = loop._part_hypotheses(loop.grid.states())
+    assert len(parts) == 1
+    pts, _ = parts[0]
+    # 12 turns about the run, each either way round the axis, were tried (24 poses); the branch up,
+    # sideways into -y and into the floor are dropped: at most 3 turns (6 poses) are left
+    assert 2 <= len(pts) <= 6
+    branch = pts[:, -8 * 9 :, :]  # the branch's 8 x 9 samples come last (the template's node order)
+    centres = branch.mean(axis=1)
+    # every survivor puts its branch over the shadow (+y; the space above it was never seen), none
+    # into the floor; the true one (flat along +y) is among them
+    assert np.all(centres[:, 1] > 0.015)
+    assert np.all(centres[:, 2] > z_axis - 0.005)
+    assert np.min(np.linalg.norm(centres - [0.3, 0.04, z_axis], axis=1)) < 1e-6
