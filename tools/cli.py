@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("tools.calibrate", "hand-eye calibration from a recording (board, tracker or scans)"),
     "align": ("tools.align", "align a recording's views in one graph and fuse their clouds"),
     "plan": ("tools.plan", "plan (and execute) a pick of a target: grasp, collision-free path, timed trajectory"),
+    "pick": ("tools.pick", "the active pick on a real rig: a Dynamixel Cyton and a RealSense camera"),
 }
 
 

@@ -1,0 +1,59 @@
+"""``activepick pick`` (the real rig): the cell file, and clear errors before any hardware moves."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from tools.cell import EXAMPLE, load_cell
+from tools.cli import main
+from tools.errors import ToolError
+
+
+def test_the_example_cell_is_the_simulated_one():
+    from perception.sim.scene import generate_scene
+    from tools.rig import workcell_of
+
+    cell, sim = load_cell(EXAMPLE), workcell_of(generate_scene(seed=0))
+    np.testing.assert_allclose(cell.T_base_box, sim.T_base_box, atol=1e-12)
+    np.testing.assert_allclose(cell.T_base_table, sim.T_base_table, atol=1e-12)
+    assert cell.box_inner_m == sim.box_inner_m and cell.wall_m == sim.wall_m and cell.table_size_m == sim.table_size_m
+
+
+def test_a_rotated_box_gets_its_rotation(tmp_path):
+    d = yaml.safe_load(EXAMPLE.read_text())
+    d["box"]["rpy_deg"] = [0.0, 0.0, 90.0]
+    (tmp_path / "cell.yaml").write_text(yaml.safe_dump(d))
+    R = load_cell(tmp_path / "cell.yaml").T_base_box[:3, :3]
+    np.testing.assert_allclose(R @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("edit", "named"),
+    [
+        (lambda d: d["box"].update(inner_size_m=[0.3, -0.2, 0.1]), "inner_size_m"),
+        (lambda d: d["table"].pop("size_m"), "size_m"),
+        (lambda d: d["box"].update(colour="red"), "colour"),
+    ],
+)
+def test_a_bad_cell_file_names_the_field(tmp_path, edit, named):
+    d = yaml.safe_load(EXAMPLE.read_text())
+    edit(d)
+    (tmp_path / "cell.yaml").write_text(yaml.safe_dump(d))
+    with pytest.raises(ToolError, match=named):
+        load_cell(tmp_path / "cell.yaml")
+
+
+def test_no_camera_stops_the_pick_before_the_arm_is_touched(tmp_path, capsys, cyton):
+    import open3d as o3d
+
+    if o3d.t.io.RealSenseSensor.enumerate_devices():
+        pytest.skip("a RealSense camera is connected: this test needs none")
+    cal = tmp_path / "cal.json"
+    cal.write_text(json.dumps({"T_flange_camera": cyton.T_flange_camera_nominal.tolist()}))
+    argv = ["pick", "--port", "/dev/does-not-exist", "--calibration", str(cal), "--cell", str(EXAMPLE)]
+    assert main([*argv, "--out", str(tmp_path / "out")]) == 1
+    assert "RealSense camera is not connected" in capsys.readouterr().err

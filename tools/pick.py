@@ -1,0 +1,91 @@
+"""``activepick pick``: the active pick on a real rig: a Cyton on a Dynamixel bus and a RealSense camera.
+
+The same loop as ``activepick demo``, through the same arm and camera protocols: look from where
+the arm stands (place it so that the camera sees the bin), align, parse, detect, take next best
+views until the target is complete, then plan the grasp and execute it. The hand-eye comes from
+``activepick calibrate --json``, the bin and the table from a cell file
+(``tools/config/cell_example.yaml``). ``report.json`` holds the views, the detection and the grasp.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tools.errors import ToolError
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--port", required=True, help="the Dynamixel bus's serial device, e.g. /dev/ttyUSB0")
+    parser.add_argument("--arm-config", type=Path, default=None, help="servo table YAML (default: the shipped one)")
+    parser.add_argument("--serial", default=None, help="the RealSense camera's serial (default: the first found)")
+    parser.add_argument("--calibration", type=Path, required=True, help="hand-eye JSON from `activepick calibrate`")
+    parser.add_argument(
+        "--cell", type=Path, required=True, help="the bin and table (see tools/config/cell_example.yaml)"
+    )
+    parser.add_argument("--template", default="tee", help="pipe kind (straight, elbow, tee, cross) or a mesh file")
+    parser.add_argument("--max-views", type=int, default=4, help="view budget, the first view included")
+    parser.add_argument("--look-only", action="store_true", help="stop after looking: plan no grasp, move nothing")
+    parser.add_argument("--out", type=Path, default=Path("out/pick"), help="folder for report.json")
+    parser.add_argument("--seed", type=int, default=0, help="seed of every random choice")
+
+
+def run(args: argparse.Namespace) -> int:
+    from perception.realsense import RealSenseCamera
+    from perception.templates import template_from_name
+    from planning.active import ActiveConfig, ActivePerception
+    from robot import load_robot
+    from robot.dynamixel import DynamixelArm, DynamixelConfig
+    from tools.cell import load_cell
+    from tools.rig import load_calibration
+
+    if args.max_views < 1:
+        raise ToolError(f"--max-views must be >= 1, got {args.max_views}")
+    for name in ("calibration", "cell"):
+        if not getattr(args, name).is_file():
+            raise FileNotFoundError(f"--{name} file not found: {getattr(args, name)}")
+    # everything that can be wrong with the files is found before any hardware is touched
+    cal = load_calibration(args.calibration)
+    workcell = load_cell(args.cell)
+    template = template_from_name(args.template)
+    robot = load_robot("cyton")
+    arm_config = DynamixelConfig.from_yaml(args.arm_config)
+    args.out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+
+    def progress(line: str) -> None:
+        print(f"[{time.perf_counter() - t_start:5.1f} s] {line}", flush=True)
+
+    with (
+        RealSenseCamera(args.serial) as camera,
+        DynamixelArm(args.port, arm_config, joint_names=robot.joint_names) as arm,
+    ):
+        loop = ActivePerception(
+            robot,
+            arm,
+            camera,
+            cal.T_flange_camera,
+            template,
+            workcell,
+            ActiveConfig(max_views=args.max_views, seed=args.seed),
+            progress=progress,
+            hand_eye_cov=cal.cov,
+        )
+        result = loop.run(pick=not args.look_only)
+    report = {
+        "stop_reason": result.stop_reason,
+        "completeness": result.completeness,
+        "views": [{"q": v.q.tolist(), "T_base_camera": v.T_base_camera.tolist()} for v in result.views],
+        "detection_pose_base": None if result.detection is None else np.asarray(result.detection.pose).tolist(),
+        "T_flange_camera": result.T_flange_camera.tolist(),
+        "grasp_planned": result.grasp is not None,
+        "grasp_error": result.grasp_error,
+        "timings_s": result.timings_s,
+    }
+    (args.out / "report.json").write_text(json.dumps(report, indent=2))
+    progress(f"report: {args.out / 'report.json'}")
+    return 0 if result.detection is not None and (args.look_only or result.grasp is not None) else 1
