@@ -110,7 +110,7 @@ def load_session(recording, robot, sigma_q_rad: float, board: bool = True, cloud
     points = None
     corners: list[np.ndarray | None] = [None] * len(frames)
     if board and meta.board is not None:
-        from perception.sim.board import Checkerboard, find_corners
+        from perception.board import Checkerboard, find_corners
 
         cb = Checkerboard.from_dict(meta.board)
         points = cb.object_points()

@@ -1,6 +1,7 @@
 """Perception: camera model, depth <-> cloud, recordings, views, scene parsing and template matching;
 the simulated world in :mod:`perception.sim`."""
 
+from perception.board import Checkerboard, estimate_board_pose, find_corners
 from perception.camera import Intrinsics
 from perception.cloud_io import Cloud, read_cloud
 from perception.depth import cloud_to_depth, depth_to_cloud, pixel_rays, project_points
@@ -16,6 +17,7 @@ from perception.templates import Template, detect, template_from_mesh, template_
 from perception.views import View, look_at, sample_view_poses, select_views
 
 __all__ = [
+    "Checkerboard",
     "Cloud",
     "CylinderGraph",
     "DepthCamera",
@@ -36,6 +38,8 @@ __all__ = [
     "cloud_to_depth",
     "depth_to_cloud",
     "detect",
+    "estimate_board_pose",
+    "find_corners",
     "load_parse_config",
     "look_at",
     "parse_scene",

@@ -437,7 +437,7 @@ def visp() -> dict:
     from estimation.graph import pnp
     from estimation.handeye import BoardObservations, solve_hand_eye
     from estimation.poses import pose_error
-    from perception.sim.board import Checkerboard, find_corners
+    from perception.board import Checkerboard, find_corners
     from tools.handeye_datasets import read_visp
 
     v = read_visp()

@@ -31,8 +31,9 @@ def _views(target: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> dict:
+    from perception.board import Checkerboard
     from perception.camera import Intrinsics
-    from perception.sim.board import Checkerboard, render_board_image
+    from perception.sim.board import render_board_image
     from perception.sim.camera_sim import SimulatedCamera
     from perception.sim.noise import NoiseConfig
     from perception.sim.scene import SceneConfig, generate_scene

@@ -127,8 +127,8 @@ def calibrate_on_board(rig: SimRig, out_dir: Path, views: int = 10, seed: int = 
     real session would be, and :func:`estimation.handeye.calibrate_hand_eye` reads it back.
     """
     from estimation.handeye import calibrate_hand_eye
+    from perception.board import Checkerboard
     from perception.recording import RecordingMeta, RecordingWriter, read_recording
-    from perception.sim.board import Checkerboard
     from perception.sim.scene import LABEL_FIRST_OBJECT, NamedMesh, SceneConfig, generate_scene
     from tools.scan import plan_scan_views
 

@@ -197,9 +197,9 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from estimation.kinematics import hand_eye_at_encoder_zero
+    from perception.board import Checkerboard
     from perception.camera import Intrinsics
     from perception.recording import RecordingMeta, RecordingWriter, write_truth_image
-    from perception.sim.board import Checkerboard
     from perception.sim.camera_sim import SimulatedCamera
     from perception.sim.scene import LABEL_FIRST_OBJECT, NamedMesh, generate_scene
     from perception.sim.tracker import SimulatedTracker

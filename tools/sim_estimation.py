@@ -144,8 +144,9 @@ def board_session(
     where detection fails are dropped. Otherwise the corners are projected and ``corner_sigma_px``
     of Gaussian noise added.
     """
+    from perception.board import Checkerboard, find_corners
     from perception.camera import Intrinsics
-    from perception.sim.board import Checkerboard, find_corners, render_board_image
+    from perception.sim.board import render_board_image
     from robot import SimulatedArm
 
     rng = np.random.default_rng(seed)

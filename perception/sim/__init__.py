@@ -1,6 +1,6 @@
 """The simulated world: pipe models, scenes in a box, a structured-light depth camera, calibration targets."""
 
-from perception.sim.board import Checkerboard, estimate_board_pose, find_corners, render_board_image
+from perception.sim.board import render_board_image
 from perception.sim.camera_sim import CaptureTruth, SimulatedCamera
 from perception.sim.noise import NoiseConfig, apply_noise, depth_sigma_m
 from perception.sim.occlusion import (
@@ -31,7 +31,6 @@ from perception.sim.tracker import SimulatedTracker, TrackerConfig, TrackerSampl
 __all__ = [
     "PIPE_KINDS",
     "CaptureTruth",
-    "Checkerboard",
     "Cylinder",
     "DepthRenderer",
     "HiddenTargetConfig",
@@ -54,8 +53,6 @@ __all__ = [
     "default_first_view",
     "depth_sigma_m",
     "elbow_pipe",
-    "estimate_board_pose",
-    "find_corners",
     "first_view_candidates",
     "generate_scene",
     "hidden_target_scene",

@@ -15,9 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from perception.board import Checkerboard
 from perception.camera import Intrinsics
 from perception.frame import DepthFrame
-from perception.sim.board import Checkerboard, render_board_image
+from perception.sim.board import render_board_image
 from perception.sim.noise import NoiseConfig, apply_noise
 from perception.sim.render import DepthRenderer, Render
 from perception.sim.scene import NamedMesh, Scene

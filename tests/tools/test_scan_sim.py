@@ -63,7 +63,7 @@ def test_scan_cli_writes_a_consistent_recording(tmp_path, cyton):
 
 def test_board_session_matches_the_truth(tmp_path):
     """End to end: the board's PnP pose in each frame agrees with the simulator's true camera pose."""
-    from perception.sim.board import Checkerboard, estimate_board_pose, find_corners
+    from perception.board import Checkerboard, estimate_board_pose, find_corners
 
     out = tmp_path / "cal"
     assert main(["scan", "--sim", "--board", "--views", "4", "--out", str(out), "--seed", "1"]) == 0

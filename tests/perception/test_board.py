@@ -2,10 +2,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from perception.board import Checkerboard, estimate_board_pose, find_corners
 from perception.camera import Intrinsics
 from perception.depth import project_points
 from perception.errors import PerceptionError
-from perception.sim.board import Checkerboard, estimate_board_pose, find_corners, render_board_image
+from perception.sim.board import render_board_image
 
 K = Intrinsics.preset("xtion")
 BOARD = Checkerboard(rows=7, cols=10, square_m=0.03)
