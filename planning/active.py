@@ -297,7 +297,10 @@ class ActivePerception:
         self._last_scene = scene
         times["parse"] = self._timed("parse", t0)
         t0 = time.perf_counter()
-        detections = detect(self.template, scene, MatchConfig(radius_tol_m=self.cfg.match_radius_tol_m), self.cfg.seed)
+        # one-sided matches are kept (completeness counts their hidden side half): the free-space check
+        # below tells a T seen on one side of its junction from an elbow, and NBV aims at the rest
+        match = MatchConfig(radius_tol_m=self.cfg.match_radius_tol_m)
+        detections = detect(self.template, scene, match, self.cfg.seed, one_sided=True)
         detections = [d for d in detections if self._consistent_with_free_space(d)]
         scene = scene.with_detections(detections, time.perf_counter() - t0)
         times["detect"] = self._timed("detect", t0)

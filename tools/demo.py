@@ -61,6 +61,7 @@ class _Recorder:
 
 
 def run(args: argparse.Namespace) -> int:
+    from estimation.kinematics import hand_eye_at_encoder_zero
     from perception.sim.noise import NoiseConfig
     from perception.sim.occlusion import HiddenTargetConfig, default_first_view, hidden_target_scene
     from perception.sim.scene import SceneConfig
@@ -112,13 +113,17 @@ def run(args: argparse.Namespace) -> int:
             progress=lambda s: None,
         )
     X = cal.T_flange_camera
+    # what joint readings can determine: the hand-eye at the wrist roll's encoder zero (its zero
+    # offset turns the camera exactly as the hand-eye would; see hand_eye_at_encoder_zero)
+    X_observable = hand_eye_at_encoder_zero(robot, rig.X_true, rig.joint_offset_rad)
     corner_rms = [float("nan") if r is None else float(r) for r in cal.summary.get("corner_rms_px", [])]
     stages["calibrate"] = {
         "source": cal.source,
         "file": None if cal.path is None else str(cal.path),
         "views": len(corner_rms),
-        "error_vs_truth": _pose_error(X, rig.X_true),
-        "nominal_error_vs_truth": _pose_error(rig.X_nominal, rig.X_true),
+        "error_vs_truth": _pose_error(X, X_observable),
+        "error_vs_true_flange": _pose_error(X, rig.X_true),
+        "nominal_error_vs_truth": _pose_error(rig.X_nominal, X_observable),
         "std_trans_mm": cal.summary.get("std_trans_mm"),
         "std_rot_deg": cal.summary.get("std_rot_deg"),
         "corner_rms_px": corner_rms,
@@ -182,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
         "camera_pose_errors": [
             _pose_error(T, T_true) for T, T_true in zip(result.T_base_camera, camera.true_poses, strict=True)
         ],
-        "hand_eye_after_alignment_vs_truth": _pose_error(result.T_flange_camera, rig.X_true),
+        "hand_eye_after_alignment_vs_truth": _pose_error(result.T_flange_camera, X_observable),
         "per_view": [
             {
                 "q": v.q.tolist(),
