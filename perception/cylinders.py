@@ -199,6 +199,11 @@ def arc_coverage_deg(
 _OFF_SURFACE_BANDS = 0.4  # see _consistent_extent
 _COS_TANGENT = np.cos(np.radians(60.0))
 _ARC_GAP_SPACINGS = 2.0  # neighbouring voxel centroids on a surface are up to ~1.5 voxel edges apart
+# _refit_shared: a cylinder is refitted when the points it lost to the others and won from them
+# are this share of its inliers or more, on at most this many points, starting from its fit
+_REFIT_CHANGE = 0.1
+_REFIT_POINTS = 1500
+_REFIT_ITERATIONS = 4
 
 
 def _radial_residuals(points, c, a, r):
@@ -474,6 +479,7 @@ def extract_cylinders(
     point_spacing_m: float = 0.0,
     low_noise: bool = False,
     trim_slice_m: float = 0.01,
+    refit_shared: bool = True,
 ) -> list[CylinderFit]:
     """Take cylinders out of one cluster, best first, until none is good enough.
 
@@ -506,6 +512,9 @@ def extract_cylinders(
         trim_slice_m: ends of a fit whose slices of this length along the axis lie off its
             surface on average are cut off and the rest refitted (:func:`_consistent_extent`;
             0 = never).
+        refit_shared: once a cluster's cylinders are found, refit each one whose points the
+            others share on the points nearer its surface than theirs (:func:`_refit_shared`;
+            noisy clouds: on a ``low_noise`` one :func:`_share_junctions` shares the points).
     """
     cos_min = np.cos(np.radians(normal_angle_deg))
     free = np.arange(len(points))
@@ -624,9 +633,103 @@ def extract_cylinders(
         )
         taken[free[explained]] = True
         free = free[~explained]
+    if refit_shared and not low_noise and len(fits) > 1:
+        fits = _refit_shared(
+            points,
+            normals,
+            rays,
+            weights,
+            fits,
+            distance_m,
+            cos_min,
+            max_gap_m,
+            rng,
+            min_inliers=min_inliers,
+            min_arc_deg=min_arc_deg,
+            radius_min_m=radius_min_m,
+            radius_max_m=radius_max_m,
+            point_spacing_m=point_spacing_m,
+        )
     if low_noise and len(fits) > 1:
         fits = _share_junctions(points, normals, np.flatnonzero(taken), fits, distance_m, cos_min, max_gap_m)
     return fits
+
+
+def _refit_shared(
+    points,
+    normals,
+    rays,
+    weights,
+    fits,
+    distance_m,
+    cos_min,
+    max_gap_m,
+    rng,
+    *,
+    min_inliers,
+    min_arc_deg,
+    radius_min_m,
+    radius_max_m,
+    point_spacing_m,
+):
+    """Each cylinder of a cluster refitted on the points that fit it better than any other.
+
+    Cylinders are taken out in turn: the first of an elbow's arms or a cross's runs takes the
+    points of the bend or the crossing inside its band, and the ones found after it are fitted
+    on what is left, or pulled by the other's surface inside their band. Once all are known, each
+    point goes to the surface nearest it (among those it is an inlier of, distance and normal,
+    within their extents), each cylinder is refitted on its own points and keeps the refit when
+    it still passes the checks. Those that lost and won (almost) nothing keep their fit.
+    """
+    c = np.array([f.center for f in fits])
+    a = np.array([f.axis for f in fits])
+    r = np.array([f.radius_m for f in fits])
+    half = np.array([0.5 * f.length_m for f in fits])
+    v = points[:, None, :] - c[None]  # (N, K, 3), K <= max_cylinders
+    t = np.einsum("nkj,kj->nk", v, a)
+    radial = v - t[..., None] * a[None]
+    d = np.linalg.norm(radial, axis=2)
+    res = np.abs(d - r)
+    cos_radial = np.abs(np.einsum("nj,nkj->nk", normals, radial)) / np.maximum(d, 1e-12)
+    ok = (res < 1.5 * distance_m) & (cos_radial > cos_min) & (np.abs(t) <= half + distance_m)
+    res = np.where(ok, res, np.inf)
+    owner = np.argmin(res, axis=1)
+    owner[~np.isfinite(res[np.arange(len(points)), owner])] = -1
+    out = []
+    for k, f in enumerate(fits):
+        own = np.flatnonzero(owner == k)
+        kept = int(np.count_nonzero(owner[f.inliers] == k))
+        # points lost to the others and points won from them: with (almost) none the fit stands
+        changed = (len(f.inliers) - kept) + (len(own) - kept)
+        if len(own) < min_inliers or changed < _REFIT_CHANGE * len(f.inliers):
+            out.append(f)
+            continue
+        cand = own if len(own) <= _REFIT_POINTS else np.sort(rng.choice(own, _REFIT_POINTS, replace=False))
+        ck, ak, rk, _ = refine_cylinder(
+            points[cand],
+            f.center,
+            f.axis,
+            f.radius_m,
+            distance_m,
+            None if rays is None else rays[cand],
+            weights=None if weights is None else weights[cand],
+            iterations=_REFIT_ITERATIONS,
+        )
+        fin = _finish(points, normals, own, ck, ak, rk, distance_m, cos_min, max_gap_m)
+        if fin is None:
+            out.append(f)
+            continue
+        idx, center, length, _, _ = fin
+        arc = arc_coverage_deg(points[idx], center, ak, _ARC_GAP_SPACINGS * point_spacing_m)
+        if len(idx) < min_inliers or arc < min_arc_deg or not radius_min_m <= rk <= radius_max_m:
+            out.append(f)
+            continue
+        rres = _residuals(points[idx], None if rays is None else rays[idx], ck, ak, rk)
+        rms = float(np.sqrt(np.mean(rres**2)))
+        out.append(
+            CylinderFit(center=center, axis=ak, radius_m=rk, length_m=length, inliers=idx, arc_deg=arc, rms_m=rms)
+        )
+    return out
 
 
 def _share_junctions(points, normals, taken, fits, distance_m, cos_min, max_gap_m):

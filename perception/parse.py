@@ -343,6 +343,7 @@ def parse_scene(
             point_spacing_m=cfg.voxel.voxel_m,
             low_noise=low_noise,
             trim_slice_m=yc.trim_slice_m,
+            refit_shared=yc.refit_shared,
         )
         for f in sub:
             fits.append(replace(f, inliers=idx[f.inliers]))

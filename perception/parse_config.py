@@ -111,6 +111,13 @@ class CylinderConfig(_Stage):
     batch_size: int = Field(256, ge=1)
     sample_size: int = Field(600, ge=10)
     refine_points: int = Field(3000, ge=20)
+    refit_shared: bool = True
+    """On noisy clouds, once a cluster's cylinders are found, refit each on the points nearer its
+    surface than any other's (:func:`perception.cylinders._refit_shared`): the one found first no
+    longer keeps the bend or crossing it took, nor the ones after it the pull of its surface
+    (measured on the ``activepick bench perception`` scenes: false cylinders 0.40 -> 0.30 a scene
+    at 0.16 px and 0.65 -> 0.40 at 0.19 px, found 90 -> 92 % at 0.19 px and 79 -> 84 % at 0.3 px,
+    axis p90 1.9 -> 1.5 degrees at 0.3 px; the same direction on two other seed ranges)."""
     pair_max_distance_m: float = Field(0.08, gt=0)
     max_gap_m: float = Field(0.025, gt=0)
     """Inliers further apart than this along the axis are different cylinders."""

@@ -203,3 +203,55 @@ def test_a_surface_inside_the_band_at_a_pipe_end_is_cut_off_not_swallowed():
     assert abs(pipe_fit.length_m - 0.2) < 0.01 and abs(pipe_fit.radius_m - 0.03) < 0.0005
     assert _angle_deg(pipe_fit.axis, axis) < 0.5
     assert abs(sleeve_fit.radius_m - 0.036) < 0.001 and sleeve_fit.length_m > 0.03
+
+
+def _first_hits(rays, center, axis, radius_m, length_m):
+    """Ray parameter of each ray's first hit on a finite cylinder's side (inf: a miss)."""
+    c, a = np.asarray(center, float), np.asarray(axis, float) / np.linalg.norm(axis)
+    dp = rays - (rays @ a)[:, None] * a
+    wp = -c - (-c @ a) * a
+    A, B, C = np.einsum("ij,ij->i", dp, dp), dp @ wp, wp @ wp - radius_m**2
+    disc = B * B - A * C
+    t = np.where(disc > 0, (-B - np.sqrt(np.maximum(disc, 0.0))) / A, np.inf)
+    along = (rays * np.where(np.isfinite(t), t, 0.0)[:, None] - c) @ a
+    return np.where((np.abs(along) <= length_m / 2) & (t > 0), t, np.inf)
+
+
+def test_cylinders_sharing_points_are_refitted_on_their_own():
+    # a 25 mm run with a 35 mm branch across its end (a T seen from above), noise as at 0.19 px:
+    # the run, found first, took the branch's first centimetres (inside its band) and leans
+    # toward them, its radius fat; the refit gives each point to the surface nearer it
+    from parse_synth import camera_rays
+
+    from perception.cylinders import CylinderFit, _inliers, _refit_shared, point_line_distance
+
+    rng = np.random.default_rng(0)
+    a1, a2, r1, r2 = np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), 0.025, 0.035
+    c1, c2 = np.array([0.0, 0, 0.9]), np.array([0.1, 0, 0.91])
+    rays = camera_rays()
+    t = np.minimum(_first_hits(rays, c1, a1, r1, 0.25), _first_hits(rays, c2, a2, r2, 0.25))
+    d = rays[np.isfinite(t)]
+    z = (d * t[np.isfinite(t), None])[:, 2]
+    pts = d * (z + 0.004 * z**2 * rng.standard_normal(len(z)))[:, None]  # rays have z = 1
+    vox, normals, vrays, w = _prepare(pts, np.zeros(3))
+    normals = estimate_normals(vox, 0.016, 53)
+    band, cos_min = 0.009, np.cos(np.radians(30))
+    dist1 = np.abs(point_line_distance(vox, c1, a1) - r1)
+    on_branch = np.abs(point_line_distance(vox, c2, a2) - r2) < dist1
+    run = _inliers(vox, normals, c1, a1, r1, band, cos_min)[0] & ~on_branch
+    taken = np.flatnonzero(run | (on_branch & (dist1 < 1.5 * band) & (np.abs((vox - c1) @ a1) < 0.125)))
+    rest = np.setdiff1d(np.flatnonzero(_inliers(vox, normals, c2, a2, r2, band, cos_min)[0] & on_branch), taken)
+    fits = []
+    for idx, c, a, r in ((taken, c1, a1, r1), (rest, c2, a2, r2)):
+        c, a, r, _ = refine_cylinder(vox[idx], c, a, r, band, vrays[idx], weights=w[idx])
+        fits.append(CylinderFit(c, a, r, 0.25, idx, 180.0, 0.0))
+    assert _angle_deg(fits[0].axis, a1) > 0.35 and fits[0].radius_m - r1 > 0.0006  # the effect is real
+    run_fit, branch_fit = _refit_shared(
+        vox, normals, vrays, w, fits, band, cos_min, 0.025, np.random.default_rng(0),
+        min_inliers=40, min_arc_deg=90, radius_min_m=0.008, radius_max_m=0.1, point_spacing_m=0.004,
+    )  # fmt: skip
+    # measured on seeds 0-4: the run's tilt 0.41-0.56 -> 0.13-0.25 degrees, its radius error
+    # +0.8..+1.3 -> -0.2..-0.6 mm, the branch's share of its points 17 -> 2 %
+    assert on_branch[run_fit.inliers].mean() < 0.05
+    assert _angle_deg(run_fit.axis, a1) < 0.3 and abs(run_fit.radius_m - r1) < 0.0008
+    assert _angle_deg(branch_fit.axis, a2) < 0.3 and abs(branch_fit.radius_m - r2) < 0.0008
