@@ -517,6 +517,14 @@ def extract_cylinders(
             noisy clouds: on a ``low_noise`` one :func:`_share_junctions` shares the points).
     """
     cos_min = np.cos(np.radians(normal_angle_deg))
+
+    def refit(cand: np.ndarray, cap: int, c, a, r):
+        """The fit refined on ``cand`` (at most ``cap`` of them, drawn at random)."""
+        if len(cand) > cap:
+            cand = np.sort(rng.choice(cand, cap, replace=False))
+        ray, weight = (None if x is None else x[cand] for x in (rays, weights))
+        return refine_cylinder(points[cand], c, a, r, distance_m, ray, weights=weight)[:3]
+
     free = np.arange(len(points))
     taken = np.zeros(len(points), bool)  # points that accepted cylinders took out of the pool
     fits: list[CylinderFit] = []
@@ -548,17 +556,7 @@ def extract_cylinders(
             cand = free[mask]
             if len(cand) < 6:
                 break
-            if len(cand) > cap:
-                cand = np.sort(rng.choice(cand, cap, replace=False))
-            c, a, r, _ = refine_cylinder(
-                points[cand],
-                c,
-                a,
-                r,
-                distance_m,
-                None if rays is None else rays[cand],
-                weights=None if weights is None else weights[cand],
-            )
+            c, a, r = refit(cand, cap, c, a, r)
         fin = _finish(points, normals, free, c, a, r, distance_m, cos_min, max_gap_m)
         if fin is None:
             failures += 1
@@ -573,18 +571,7 @@ def extract_cylinders(
         win = _consistent_extent(t_idx, out, distance_m, trim_slice_m) if trim_slice_m > 0 else None
         if win is not None:
             # refit on the consistent part alone, then take the inliers inside it
-            cand = idx[(t_idx >= win[0]) & (t_idx <= win[1])]
-            if len(cand) > refine_points:
-                cand = np.sort(rng.choice(cand, refine_points, replace=False))
-            c, a, r, _ = refine_cylinder(
-                points[cand],
-                c,
-                a,
-                r,
-                distance_m,
-                None if rays is None else rays[cand],
-                weights=None if weights is None else weights[cand],
-            )
+            c, a, r = refit(idx[(t_idx >= win[0]) & (t_idx <= win[1])], refine_points, c, a, r)
             fin = _finish(points, normals, free, c, a, r, distance_m, cos_min, max_gap_m, window=win)
             if fin is None:
                 failures += 1
