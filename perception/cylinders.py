@@ -324,6 +324,14 @@ def _residuals(points, rays, c, a, r):
     return _radial_residuals(points, c, a, r) if rays is None else _ray_residuals(points, rays, c, a, r)
 
 
+def _refine_on(points, rays, weights, cand, cap, c, a, r, loss_scale_m, rng, iterations=8):
+    """``refine_cylinder`` on the points ``cand`` (at most ``cap`` of them, drawn at random): (c, a, r)."""
+    if len(cand) > cap:
+        cand = np.sort(rng.choice(cand, cap, replace=False))
+    ray, weight = (None if x is None else x[cand] for x in (rays, weights))
+    return refine_cylinder(points[cand], c, a, r, loss_scale_m, ray, iterations=iterations, weights=weight)[:3]
+
+
 def _largest_run(t: np.ndarray, max_gap_m: float) -> np.ndarray:
     """Mask of the largest group of axial coordinates with no gap wider than ``max_gap_m``."""
     order = np.argsort(t)
@@ -519,11 +527,7 @@ def extract_cylinders(
     cos_min = np.cos(np.radians(normal_angle_deg))
 
     def refit(cand: np.ndarray, cap: int, c, a, r):
-        """The fit refined on ``cand`` (at most ``cap`` of them, drawn at random)."""
-        if len(cand) > cap:
-            cand = np.sort(rng.choice(cand, cap, replace=False))
-        ray, weight = (None if x is None else x[cand] for x in (rays, weights))
-        return refine_cylinder(points[cand], c, a, r, distance_m, ray, weights=weight)[:3]
+        return _refine_on(points, rays, weights, cand, cap, c, a, r, distance_m, rng)
 
     free = np.arange(len(points))
     taken = np.zeros(len(points), bool)  # points that accepted cylinders took out of the pool
@@ -602,11 +606,7 @@ def extract_cylinders(
             failures += 1
             free = np.setdiff1d(free, idx, assume_unique=True)  # never draw from the same points again
             continue
-        res = (
-            _ray_residuals(points[idx], rays[idx], c, a, r)
-            if rays is not None
-            else _radial_residuals(points[idx], c, a, r)
-        )
+        res = _residuals(points[idx], None if rays is None else rays[idx], c, a, r)
         fits.append(
             CylinderFit(
                 center=center,
@@ -668,20 +668,7 @@ def _refit_shared(
     within their extents), each cylinder is refitted on its own points and keeps the refit when
     it still passes the checks. Those that lost and won (almost) nothing keep their fit.
     """
-    c = np.array([f.center for f in fits])
-    a = np.array([f.axis for f in fits])
-    r = np.array([f.radius_m for f in fits])
-    half = np.array([0.5 * f.length_m for f in fits])
-    v = points[:, None, :] - c[None]  # (N, K, 3), K <= max_cylinders
-    t = np.einsum("nkj,kj->nk", v, a)
-    radial = v - t[..., None] * a[None]
-    d = np.linalg.norm(radial, axis=2)
-    res = np.abs(d - r)
-    cos_radial = np.abs(np.einsum("nj,nkj->nk", normals, radial)) / np.maximum(d, 1e-12)
-    ok = (res < 1.5 * distance_m) & (cos_radial > cos_min) & (np.abs(t) <= half + distance_m)
-    res = np.where(ok, res, np.inf)
-    owner = np.argmin(res, axis=1)
-    owner[~np.isfinite(res[np.arange(len(points)), owner])] = -1
+    owner, _ = _nearest_surface(points, normals, fits, 1.5 * distance_m, cos_min, extent_margin_m=distance_m)
     out = []
     for k, f in enumerate(fits):
         own = np.flatnonzero(owner == k)
@@ -691,16 +678,8 @@ def _refit_shared(
         if len(own) < min_inliers or changed < _REFIT_CHANGE * len(f.inliers):
             out.append(f)
             continue
-        cand = own if len(own) <= _REFIT_POINTS else np.sort(rng.choice(own, _REFIT_POINTS, replace=False))
-        ck, ak, rk, _ = refine_cylinder(
-            points[cand],
-            f.center,
-            f.axis,
-            f.radius_m,
-            distance_m,
-            None if rays is None else rays[cand],
-            weights=None if weights is None else weights[cand],
-            iterations=_REFIT_ITERATIONS,
+        ck, ak, rk = _refine_on(
+            points, rays, weights, own, _REFIT_POINTS, f.center, f.axis, f.radius_m, distance_m, rng, _REFIT_ITERATIONS
         )
         fin = _finish(points, normals, own, ck, ak, rk, distance_m, cos_min, max_gap_m)
         if fin is None:
@@ -719,6 +698,32 @@ def _refit_shared(
     return out
 
 
+def _nearest_surface(points, normals, fits, band_m, cos_min, extent_margin_m=None):
+    """Each point's owner: the cylinder whose surface is nearest it among those it is an inlier of.
+
+    An inlier lies within ``band_m`` of the surface, with its normal within the angle of
+    ``cos_min`` of the radial direction, and (when ``extent_margin_m`` is given) within the
+    cylinder's extent plus that margin. Returns ``(owner (N,), -1 for none; t (N, K) the points'
+    coordinates along each axis from its centre)``.
+    """
+    c = np.array([f.center for f in fits])
+    a = np.array([f.axis for f in fits])
+    r = np.array([f.radius_m for f in fits])
+    v = points[:, None, :] - c[None]  # (N, K, 3), K <= max_cylinders
+    t = np.einsum("nkj,kj->nk", v, a)
+    radial = v - t[..., None] * a[None]
+    d = np.linalg.norm(radial, axis=2)
+    res = np.abs(d - r)
+    cos_radial = np.abs(np.einsum("nj,nkj->nk", normals, radial)) / np.maximum(d, 1e-12)
+    ok = (res < band_m) & (cos_radial > cos_min)
+    if extent_margin_m is not None:
+        ok &= np.abs(t) <= np.array([0.5 * f.length_m for f in fits]) + extent_margin_m
+    res = np.where(ok, res, np.inf)
+    owner = np.argmin(res, axis=1)
+    owner[~np.isfinite(res[np.arange(len(points)), owner])] = -1
+    return owner, t
+
+
 def _share_junctions(points, normals, taken, fits, distance_m, cos_min, max_gap_m):
     """Inliers and extents of a cluster's cylinders, with each point going to the surface nearest it.
 
@@ -731,19 +736,8 @@ def _share_junctions(points, normals, taken, fits, distance_m, cos_min, max_gap_
     points (one contiguous run along its axis). Points no cylinder took stay out: on a noisy
     cloud they would stretch a cylinder along whatever surface its band grazes.
     """
-    points, normals = points[taken], normals[taken]
-    c = np.array([f.center for f in fits])
+    owner, t = _nearest_surface(points[taken], normals[taken], fits, distance_m, cos_min)
     a = np.array([f.axis for f in fits])
-    r = np.array([f.radius_m for f in fits])
-    v = points[:, None, :] - c[None]  # (N, K, 3), K <= max_cylinders
-    t = np.einsum("nkj,kj->nk", v, a)
-    radial = v - t[..., None] * a[None]
-    d = np.linalg.norm(radial, axis=2)
-    res = np.abs(d - r)
-    cos_radial = np.abs(np.einsum("nj,nkj->nk", normals, radial)) / np.maximum(d, 1e-12)
-    res = np.where((res < distance_m) & (cos_radial > cos_min), res, np.inf)
-    owner = np.argmin(res, axis=1)
-    owner[~np.isfinite(res[np.arange(len(points)), owner])] = -1
     out = []
     for k, f in enumerate(fits):
         sel = np.flatnonzero(owner == k)
