@@ -14,7 +14,9 @@ from perception.errors import CameraUnavailableError, DepthImageError
 from perception.frame import DepthFrame
 
 
-def depth_frame_from_raw(depth_raw: np.ndarray, depth_units_per_m: float, intrinsics: Intrinsics, time_s: float):
+def depth_frame_from_raw(
+    depth_raw: np.ndarray, depth_units_per_m: float, intrinsics: Intrinsics, time_s: float
+) -> DepthFrame:
     """A :class:`DepthFrame` in metres from a sensor's integer depth image (``units / depth_units_per_m``).
 
     Raises:

@@ -11,18 +11,23 @@ from planning.active import ActiveConfig, ActivePerception
 from planning.occupancy import UNKNOWN
 
 
-@pytest.mark.slow
-def test_loop_ends_on_its_budget_when_the_target_is_absent():
+def _rig_at_the_first_view(n_straight_pipes: int, seed: int):
+    """A rig looking at a box of straight pipes from the default first view, and a cross template."""
     from tools.rig import free_reach, make_rig, workcell_of
     from tools.scan import ik_reach
 
-    scene = generate_scene(SceneConfig(n_objects=3, kinds=("straight",)), seed=3)
-    rig = make_rig(3)
+    scene = generate_scene(SceneConfig(n_objects=n_straight_pipes, kinds=("straight",)), seed=seed)
+    rig = make_rig(seed)
     first = default_first_view(free_reach(rig.robot, ik_reach(rig.robot), scene.config), q_start=rig.robot.neutral_q())
     rig.arm.move_to(first.q)
-    camera = rig.camera(scene.meshes())
-    workcell = workcell_of(scene)
     template = template_from_model(cross_pipe(radius_m=0.015, length_m=0.16), name="cross")  # not in the scene
+    return rig, scene, workcell_of(scene), template
+
+
+@pytest.mark.slow
+def test_loop_ends_on_its_budget_when_the_target_is_absent():
+    rig, scene, workcell, template = _rig_at_the_first_view(3, seed=3)
+    camera = rig.camera(scene.meshes())
     lines = []
     loop = ActivePerception(
         rig.robot, rig.arm, camera, rig.X_true, template, workcell, ActiveConfig(max_views=2), progress=lines.append
@@ -39,15 +44,7 @@ def test_loop_ends_on_its_budget_when_the_target_is_absent():
 
 @pytest.mark.slow
 def test_the_circle_baseline_walks_around_the_box_and_never_repeats_a_view():
-    from tools.rig import free_reach, make_rig, workcell_of
-    from tools.scan import ik_reach
-
-    scene = generate_scene(SceneConfig(n_objects=2, kinds=("straight",)), seed=5)
-    rig = make_rig(5)
-    first = default_first_view(free_reach(rig.robot, ik_reach(rig.robot), scene.config), q_start=rig.robot.neutral_q())
-    rig.arm.move_to(first.q)
-    workcell = workcell_of(scene)
-    template = template_from_model(cross_pipe(radius_m=0.015, length_m=0.16), name="cross")  # not in the scene
+    rig, scene, workcell, template = _rig_at_the_first_view(2, seed=5)
     cfg = ActiveConfig(strategy="circle", max_views=3, align=False)
     loop = ActivePerception(rig.robot, rig.arm, rig.camera(scene.meshes()), rig.X_true, template, workcell, cfg)
     result = loop.run(pick=False)
