@@ -1,6 +1,7 @@
 """Robot models (URDF -> Pinocchio), kinematics, mounts and arm drivers."""
 
 from robot.arm import Arm
+from robot.corrected_arm import OffsetCorrectedArm, limits_within_offsets
 from robot.dynamixel import DynamixelArm, DynamixelConfig
 from robot.dynamixel_emulator import EmulatedBus
 from robot.errors import (
@@ -29,12 +30,14 @@ __all__ = [
     "IKResult",
     "JointTrajectory",
     "Mount",
+    "OffsetCorrectedArm",
     "RobotDescriptionError",
     "RobotError",
     "RobotModel",
     "SimulatedArm",
     "TrajectoryError",
     "UnknownRobotError",
+    "limits_within_offsets",
     "load_robot",
     "planar_pose",
     "robot_names",

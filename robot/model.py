@@ -95,6 +95,32 @@ class RobotModel:
         self.frame_names: tuple[str, ...] = tuple(f.name for f in model.frames)
         self._batch = _BatchFK(model, joints)
 
+    def with_limits(self, lower: np.ndarray, upper: np.ndarray, name: str | None = None) -> RobotModel:
+        """A copy of this robot whose joint limits are ``lower`` and ``upper`` (n,), radians.
+
+        Raises:
+            ConfigurationError: the limits are not (n,) finite values with ``lower <= upper``.
+        """
+        lower, upper = self.check_q(lower, "lower"), self.check_q(upper, "upper")
+        if np.any(lower > upper):
+            raise ConfigurationError(f"lower limits must not exceed upper ones, got {lower} and {upper}")
+        model = pin.Model(self.model)
+        lo, hi = np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit)
+        for k, j in enumerate(list(model.joints)[1:]):
+            if not self._unbounded[k]:
+                lo[j.idx_q], hi[j.idx_q] = lower[k], upper[k]
+        model.lowerPositionLimit, model.upperPositionLimit = lo, hi
+        return RobotModel(
+            name or self.name,
+            model,
+            self.collision_model,
+            self.visual_model,
+            acceleration_limits=np.array(self.acceleration_limits),
+            urdf_path=self.urdf_path,
+            gripper_opening_m=self.gripper_opening_m,
+            max_gripper_opening_m=self.max_gripper_opening_m,
+        )
+
     @property
     def T_flange_camera_nominal(self) -> np.ndarray:
         """The nominal hand-eye transform: the URDF's ``camera_optical`` frame on ``flange``."""

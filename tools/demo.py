@@ -126,6 +126,10 @@ def run(args: argparse.Namespace) -> int:
         "nominal_error_vs_truth": _pose_error(rig.X_nominal, X_observable),
         "std_trans_mm": cal.summary.get("std_trans_mm"),
         "std_rot_deg": cal.summary.get("std_rot_deg"),
+        # the last joint's offset is not observable (it is in the hand-eye, see above): the others'
+        "joint_offset_error_deg": None
+        if cal.joint_offset_rad is None
+        else np.degrees(cal.joint_offset_rad - rig.joint_offset_rad)[:-1].tolist(),
         "corner_rms_px": corner_rms,
         "time_s": time.perf_counter() - t0,
     }
@@ -138,6 +142,8 @@ def run(args: argparse.Namespace) -> int:
 
     # 2. the scene: a T partly hidden from the first view
     t0 = time.perf_counter()
+    # from here on in true joint angles: the calibrated encoder offsets come off readings and commands
+    arm, robot = cal.corrected(rig.arm, robot)
     first = default_first_view(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
     # a T thin enough for the Cyton's 30 mm gripper stroke, long enough to tell from a cross, and
     # not pinned under other pipes or against a wall (the truth is checked for a possible pick)
@@ -161,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
     stage(
         "scene", f"{len(scene.objects)} pipes, the T {100 * hidden.visible_fraction:.0f}% visible from the first view"
     )
-    rig.arm.move_to(first.q)
+    arm.move_to(first.q)
     camera = _Recorder(rig.camera(scene.meshes(), noise=NoiseConfig(model="blensor", sigma_px=0.1)))
     # the bin and the table are part of the cell's set-up, known before looking
     workcell = workcell_of(scene)
@@ -170,7 +176,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     loop = ActivePerception(
         robot,
-        rig.arm,
+        arm,
         camera,
         X,
         template,

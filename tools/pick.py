@@ -53,6 +53,11 @@ def run(args: argparse.Namespace) -> int:
     workcell = load_cell(args.cell)
     template = template_from_name(args.template)
     robot = load_robot("cyton")
+    if cal.joint_offset_rad is not None and cal.joint_offset_rad.shape != (robot.nq,):
+        raise ToolError(
+            f"calibration {args.calibration}: joint_offsets_deg holds {cal.joint_offset_rad.size} values, "
+            f"the {robot.name} has {robot.nq} joints"
+        )
     arm_config = DynamixelConfig.from_yaml(args.arm_config)
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
@@ -64,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
         RealSenseCamera(args.serial) as camera,
         DynamixelArm(args.port, arm_config, joint_names=robot.joint_names) as arm,
     ):
+        arm, robot = cal.corrected(arm, robot)
         loop = ActivePerception(
             robot,
             arm,

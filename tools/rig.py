@@ -178,6 +178,8 @@ class Calibration:
         source: ``"board"`` (calibrated now), ``"cache"`` (this rig's earlier run) or ``"file"``.
         path: the file it was read from or written to.
         summary: the rest of the file (views' residuals, mode, ...), as written.
+        joint_offset_rad: (n,) the encoders' zero offsets estimated with the hand-eye (reading minus
+            true angle), or None when the calibration did not estimate them.
     """
 
     T_flange_camera: np.ndarray
@@ -185,6 +187,19 @@ class Calibration:
     source: str
     path: Path | None
     summary: dict
+    joint_offset_rad: np.ndarray | None = None
+
+    def corrected(self, arm, robot):
+        """``arm`` and ``robot`` as the loop should use them: through the calibrated offsets if any.
+
+        The hand-eye was estimated together with the offsets, so it holds for readings corrected by
+        them; the robot's limits narrow so that the corrected commands stay within the driver's.
+        """
+        from robot import OffsetCorrectedArm, limits_within_offsets
+
+        if self.joint_offset_rad is None:
+            return arm, robot
+        return OffsetCorrectedArm(arm, self.joint_offset_rad), limits_within_offsets(robot, self.joint_offset_rad)
 
 
 def load_calibration(path: Path, source: str = "file") -> Calibration:
@@ -220,8 +235,15 @@ def load_calibration(path: Path, source: str = "file") -> Calibration:
         cov = np.asarray(cov, float)
         if cov.shape != (6, 6) or not np.all(np.isfinite(cov)) or not np.allclose(cov, cov.T, atol=1e-12):
             raise ToolError(f"calibration {path}: cov must be a symmetric 6x6 matrix, got shape {cov.shape}")
+    offsets = d.get("joint_offsets_deg")
+    if offsets is not None:
+        offsets = np.radians(np.asarray(offsets, float))
+        if offsets.ndim != 1 or not np.all(np.isfinite(offsets)):
+            raise ToolError(
+                f"calibration {path}: joint_offsets_deg must be a list of finite numbers, got {d['joint_offsets_deg']}"
+            )
     rest = {k: v for k, v in d.items() if k not in ("T_flange_camera", "cov")}
-    return Calibration(T, cov, source, path, rest)
+    return Calibration(T, cov, source, path, rest, offsets)
 
 
 def calibration_cache_dir() -> Path:
@@ -262,4 +284,4 @@ def rig_calibration(
         tmp.write_text(json.dumps(summary, indent=2) + "\n")
         tmp.replace(path)
     rest = {k: v for k, v in summary.items() if k not in ("T_flange_camera", "cov")}
-    return Calibration(res.T_flange_camera, res.cov, "board", path, rest)
+    return Calibration(res.T_flange_camera, res.cov, "board", path, rest, res.joint_offsets)

@@ -27,6 +27,14 @@ def test_a_calibrate_json_is_read_back(tmp_path):
     np.testing.assert_allclose(cal.T_flange_camera, T, atol=1e-15)
     np.testing.assert_allclose(cal.cov, cov, atol=1e-20)
     assert cal.source == "file" and cal.summary["mode"] == "board"
+    assert cal.joint_offset_rad is None and cal.corrected("arm", "robot") == ("arm", "robot")  # nothing to correct
+
+
+def test_calibrated_joint_offsets_are_read_in_radians(tmp_path):
+    path = tmp_path / "cal.json"
+    offsets_deg = [0.1, -0.2, 0.0, 0.05, 0.0, 0.3, 0.0]
+    path.write_text(json.dumps({"T_flange_camera": np.eye(4).tolist(), "joint_offsets_deg": offsets_deg}))
+    np.testing.assert_allclose(load_calibration(path).joint_offset_rad, np.radians(offsets_deg), rtol=1e-15)
 
 
 @pytest.mark.parametrize(
@@ -36,6 +44,7 @@ def test_a_calibrate_json_is_read_back(tmp_path):
         (json.dumps({"mode": "board"}), "no 'T_flange_camera'"),
         (json.dumps({"T_flange_camera": (2 * np.eye(4)).tolist()}), "rigid transform"),
         (json.dumps({"T_flange_camera": np.eye(4).tolist(), "cov": np.eye(3).tolist()}), "6x6"),
+        (json.dumps({"T_flange_camera": np.eye(4).tolist(), "joint_offsets_deg": [0.1, None]}), "joint_offsets_deg"),
     ],
 )
 def test_a_bad_calibration_file_is_refused(tmp_path, content, match):
