@@ -110,6 +110,13 @@ class RobotModel:
             if not self._unbounded[k]:
                 lo[j.idx_q], hi[j.idx_q] = lower[k], upper[k]
         model.lowerPositionLimit, model.upperPositionLimit = lo, hi
+        return self.with_model(model, name)
+
+    def with_model(self, model: pin.Model, name: str | None = None) -> RobotModel:
+        """A copy of this robot on ``model``: the same Pinocchio model with other numbers (limits, placements).
+
+        The collision and visual geometry, limits of acceleration and gripper are this robot's.
+        """
         return RobotModel(
             name or self.name,
             model,

@@ -52,7 +52,6 @@ def perturbed_robot(robot, trans_sigma_m: float, rot_sigma_rad: float, rng: np.r
     import pinocchio as pin
 
     from estimation.poses import exp_se3
-    from robot.model import RobotModel
 
     model = pin.Model(robot.model)
     D = [exp_se3(np.r_[rng.normal(0, rot_sigma_rad, 3), rng.normal(0, trans_sigma_m, 3)]) for _ in range(model.njoints)]
@@ -62,16 +61,7 @@ def perturbed_robot(robot, trans_sigma_m: float, rot_sigma_rad: float, rng: np.r
     flange = model.frames[fid]
     flange.placement = pin.SE3(flange.placement.homogeneous @ D[0])
     model.frames[fid] = flange
-    return RobotModel(
-        f"{robot.name} (perturbed)",
-        model,
-        robot.collision_model,
-        robot.visual_model,
-        acceleration_limits=np.array(robot.acceleration_limits),
-        urdf_path=robot.urdf_path,
-        gripper_opening_m=robot.gripper_opening_m,
-        max_gripper_opening_m=robot.max_gripper_opening_m,
-    )
+    return robot.with_model(model, f"{robot.name} (perturbed)")
 
 
 def view_configurations(
