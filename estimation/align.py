@@ -16,7 +16,7 @@ import numpy as np
 
 from estimation.config import AlignmentConfig, CalibrationConfig
 from estimation.errors import InputError, NotEnoughViewsError
-from estimation.graph import Problem, View, solve
+from estimation.graph import Problem, View, check_covariance, solve
 from estimation.icp import ScanSet, scan_edges
 from estimation.observability import Observability, check_hand_eye
 from estimation.poses import check_pose
@@ -199,7 +199,11 @@ def align_scans(
         T_cam = list(sol.T_base_camera)
         X_init = sol.T_flange_camera
     obs = check_hand_eye(
-        sol.cov_hand_eye, sol.hand_eye_prior_cov, [v.T_base_flange for v in views], config.graph.observability
+        sol.cov_hand_eye,
+        sol.hand_eye_prior_cov,
+        [v.T_base_flange for v in views],
+        config.graph.observability,
+        calibrated_prior=hand_eye_cov is not None or not config.estimate_hand_eye,
     )
     fused = fuse(clouds_camera, T_cam, config.fused_voxel_m)
     return AlignmentResult(
@@ -221,7 +225,9 @@ def align_scans(
     )
 
 
-def align_views(recording, robot, hand_eye=None, config: AlignmentConfig | None = None) -> AlignmentResult:
+def align_views(
+    recording, robot, hand_eye=None, config: AlignmentConfig | None = None, joint_offset_rad: np.ndarray | None = None
+) -> AlignmentResult:
     """Align the depth views of a recording.
 
     Args:
@@ -230,11 +236,23 @@ def align_views(recording, robot, hand_eye=None, config: AlignmentConfig | None 
         hand_eye: a :class:`estimation.handeye.HandEyeResult` (its estimate and covariance become the
             prior), a (4, 4) ``T_flange_camera``, or None for the recording's nominal hand-eye.
         config: graph, ICP and fused-cloud settings.
+        joint_offset_rad: (n,) encoder zero offsets calibrated with the hand-eye, taken off the
+            readings (default: the ``joint_offsets`` of ``hand_eye`` when it has them); the graph's
+            own joint-offset unknowns are then what is left.
     """
     from estimation.session import load_session
 
     config = config or AlignmentConfig()
-    s = load_session(recording, robot, config.graph.noise.encoder_sigma_rad, board=False, clouds=True)
+    if joint_offset_rad is None:
+        joint_offset_rad = getattr(hand_eye, "joint_offsets", None)
+    s = load_session(
+        recording,
+        robot,
+        config.graph.noise.encoder_sigma_rad,
+        board=False,
+        clouds=True,
+        joint_offset_rad=joint_offset_rad,
+    )
     X, cov = s.T_flange_camera_nominal, None
     if hand_eye is not None:
         X = getattr(hand_eye, "T_flange_camera", hand_eye)
@@ -318,10 +336,10 @@ class IncrementalAlignment:
             InputError: a bad pose, or no joint reading while the joint offsets are estimated.
         """
         T_f = check_pose(T_base_flange, "T_base_flange")
+        cov = check_covariance(cov_flange, "cov_flange")
         if (q_measured is None) != (self._kinematics is None):
             raise InputError("q_measured is needed exactly when the alignment was made with a kinematic model")
         k = self._scans.add(cloud_camera)
-        self._clouds.append(np.asarray(cloud_camera, dtype=np.float64))
         if self._estimate is None:
             X, T_cam = self._graph.T_flange_camera_nominal, []
         else:
@@ -329,9 +347,14 @@ class IncrementalAlignment:
         T_cam.append(T_f @ X)
         d = self.config.icp.max_pairs_distance_m
         pairs = [(i, k) for i in range(k) if np.linalg.norm(T_cam[i][:3, 3] - T_cam[k][:3, 3]) <= d]
-        edges, _, dropped = scan_edges(self._scans, T_cam, self.config.graph.noise.edge_information_scale, pairs)
-        view = View(T_base_flange=T_f, cov_flange=np.asarray(cov_flange, dtype=np.float64), q_measured=q_measured)
-        self._estimate = self._graph.add_view(view, edges)
+        try:
+            edges, _, dropped = scan_edges(self._scans, T_cam, self.config.graph.noise.edge_information_scale, pairs)
+            view = View(T_base_flange=T_f, cov_flange=cov, q_measured=q_measured)
+            self._estimate = self._graph.add_view(view, edges)
+        except BaseException:
+            self._scans.pop()  # the view is not in the graph: keep scans and graph in step
+            raise
+        self._clouds.append(np.asarray(cloud_camera, dtype=np.float64))
         self.edges += [(e.i, e.j) for e in edges]
         self.dropped_pairs += list(dropped)
         return self._estimate

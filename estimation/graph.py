@@ -141,6 +141,20 @@ class Solution:
     hand_eye_prior_cov: np.ndarray = field(repr=False, default_factory=lambda: np.eye(6))
 
 
+def check_covariance(cov: np.ndarray, name: str, n: int = 6) -> np.ndarray:
+    """``cov`` as an (n, n) float array, or an InputError unless it is finite, symmetric and positive definite."""
+    c = np.asarray(cov, dtype=np.float64)
+    ok = c.shape == (n, n) and bool(np.all(np.isfinite(c))) and np.allclose(c, c.T, rtol=1e-9, atol=1e-15)
+    if ok:
+        try:
+            np.linalg.cholesky(c)
+        except np.linalg.LinAlgError:
+            ok = False
+    if not ok:
+        raise InputError(f"{name} must be a finite, symmetric, positive definite ({n}, {n}) matrix, got {c.shape}")
+    return c
+
+
 def _check_problem(problem: Problem) -> None:
     if len(problem.views) == 0:
         raise NotEnoughViewsError("graph", 0, 1)
@@ -148,6 +162,7 @@ def _check_problem(problem: Problem) -> None:
     n_place = 1 + len(problem.T_base_placement_init)
     for i, v in enumerate(problem.views):
         check_pose(v.T_base_flange, f"views[{i}].T_base_flange")
+        check_covariance(v.cov_flange, f"views[{i}].cov_flange")
         if not 0 <= v.placement < n_place:
             raise InputError(f"views[{i}].placement = {v.placement}; valid: 0..{n_place - 1}")
         if v.corners_uv is not None and (problem.board_points is None or problem.intrinsics is None):

@@ -140,8 +140,15 @@ def _views(T_base_flange, cov_flange, board, tracker, has_camera, placement, Q=N
 
 
 def closed_form_init(views: Sequence[View], board: BoardObservations, method: str = "park") -> np.ndarray | None:
-    """OpenCV's closed-form hand-eye on the PnP board poses of the views that see the board (None if it fails)."""
+    """OpenCV's closed-form hand-eye on the PnP board poses of the views that see the board (None if it fails).
+
+    Only the views of one base placement (the one with most such views) take part: the methods
+    assume one fixed base, and each placement's flange poses are in their own base frame.
+    """
     seen = [v for v in views if v.corners_uv is not None and len(v.corners_uv) >= 4]
+    if seen:
+        most = int(np.bincount([v.placement for v in seen]).argmax())
+        seen = [v for v in seen if v.placement == most]
     if len(seen) < 3:
         return None
     T_cb = np.array([pnp(board.points_board[v.corner_ids], v.corners_uv, board.intrinsics) for v in seen])

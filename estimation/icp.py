@@ -74,6 +74,15 @@ class ScanSet:
         for pts in clouds_camera:
             self.add(pts)
 
+    def pop(self) -> None:
+        """Forget the last scan added (a view the alignment could not take)."""
+        k = len(self.fine) - 1
+        for lst in (self.coarse, self.fine, self.source, self.zbuffer):
+            if len(lst) > k:
+                lst.pop()
+        self._maps.pop(k, None)
+        self._trees.pop(k, None)
+
     def add(self, points_camera: np.ndarray) -> int:
         """Preprocess one more scan ((N, 3) in its camera frame, metres); returns its index."""
         o3d = self._o3d
@@ -231,7 +240,9 @@ class ScanSet:
             res = R.evaluate_registration(src, tgt, c.refine_max_distance_m, T1)
         T = np.array(res.transformation) if c.refine != "none" else T1
         corr = np.asarray(res.correspondence_set)
-        overlap = len(corr) / max(len(self.source[source].points), 1)  # of all source points
+        # of all source points (of the cloud that was registered: generalized ICP takes the denser one)
+        every = self.fine[source] if c.refine == "generalized" else self.source[source]
+        overlap = len(corr) / max(len(every.points), 1)
         if overlap < c.min_overlap or len(corr) < 6:
             raise RegistrationError(
                 f"scans {source} -> {target}: overlap {overlap:.2f} after ICP, need >= {c.min_overlap}"

@@ -22,7 +22,7 @@ from gtsam.symbol_shorthand import C, D, X
 
 from estimation.config import GraphConfig
 from estimation.errors import InputError, SolverError
-from estimation.graph import Edge, Problem, View, add_base, add_view, edge_factor
+from estimation.graph import Edge, Problem, View, add_base, add_view, check_covariance, edge_factor
 from estimation.poses import check_pose, from_pose3
 
 
@@ -86,6 +86,7 @@ class IncrementalGraph:
         add_base(self._graph, self._init, self._problem, self.config)
         self._n = 0
         self._estimate: gtsam.Values | None = None
+        self._failed: str | None = None  # iSAM2's state after a failed update is not to be trusted
 
     def __len__(self) -> int:
         return self._n
@@ -101,10 +102,13 @@ class IncrementalGraph:
             InputError: the view holds data this mode does not take (board, tracker, a moved base),
                 lacks its joint reading while joint offsets are estimated, or an edge does not join
                 the new view to an earlier one.
-            SolverError: iSAM2 fails (an indeterminate system).
+            SolverError: iSAM2 fails (an indeterminate system), or failed on an earlier view.
         """
         i = self._n
+        if self._failed is not None:
+            raise SolverError(f"iSAM2 failed on an earlier view ({self._failed}): start a new graph")
         check_pose(view.T_base_flange, f"view {i}: T_base_flange")
+        check_covariance(view.cov_flange, f"view {i}: cov_flange")
         if (
             view.corners_uv is not None
             or view.T_camera_board is not None
@@ -132,6 +136,7 @@ class IncrementalGraph:
                 self._isam.update()
             self._estimate = self._isam.calculateEstimate()
         except RuntimeError as err:  # GTSAM reports an indeterminate system as RuntimeError
+            self._failed = f"view {i}: {err}"
             raise SolverError(f"iSAM2 could not add view {i}: {err}") from err
         self._graph = gtsam.NonlinearFactorGraph()
         self._init = gtsam.Values()

@@ -67,8 +67,14 @@ def check_hand_eye(
     cov_prior: np.ndarray,
     T_base_flange: Sequence[np.ndarray],
     config: ObservabilityConfig | None = None,
+    calibrated_prior: bool = False,
 ) -> Observability:
-    """Judge the hand-eye's observability from its marginal covariance (GTSAM tangent order)."""
+    """Judge the hand-eye's observability from its marginal covariance (GTSAM tangent order).
+
+    With ``calibrated_prior`` (the prior is a calibration's covariance, or the hand-eye is held
+    fixed) the hand-eye is determined whatever the views: the data cannot narrow a prior that is
+    already tight, so the ratio is reported but no verdict drawn from it.
+    """
     config = config or ObservabilityConfig()
     L = np.linalg.cholesky(cov_prior)
     Li = np.linalg.inv(L)
@@ -84,6 +90,9 @@ def check_hand_eye(
             d = d / np.r_[np.sqrt(np.diag(cov_prior))]  # compare components in prior units
             weak.append(_NAMES[int(np.argmax(np.abs(d)))])
     axes = rotation_axes(T_base_flange, config.min_rotation_rad)
+    if calibrated_prior:
+        msg = f"hand-eye given by its calibration (std <= {ratio.max():.2f} x its prior): not judged from these views"
+        return Observability(True, tuple(float(r) for r in ratio), (), axes, msg)
     observable = not weak
     if observable:
         msg = f"hand-eye observable: marginal std <= {ratio.max():.2f} x prior in every direction"

@@ -77,7 +77,14 @@ def _placements(T_world_base: np.ndarray, tol_m: float = 1e-6) -> tuple[np.ndarr
     return placement, tuple(ref @ T for T in poses[1:])
 
 
-def load_session(recording, robot, sigma_q_rad: float, board: bool = True, clouds: bool = False) -> SessionData:
+def load_session(
+    recording,
+    robot,
+    sigma_q_rad: float,
+    board: bool = True,
+    clouds: bool = False,
+    joint_offset_rad: np.ndarray | None = None,
+) -> SessionData:
     """Read a recording's frames into :class:`SessionData`.
 
     Args:
@@ -86,9 +93,12 @@ def load_session(recording, robot, sigma_q_rad: float, board: bool = True, cloud
         sigma_q_rad: joint-encoder noise for the FK covariances.
         board: detect the board's corners in the board images (when the recording has a board).
         clouds: back-project the depth images into camera-frame clouds.
+        joint_offset_rad: (n,) calibrated encoder zero offsets (reading minus true angle), taken
+            off every reading before forward kinematics.
 
     Raises:
-        InputError: the recording has no frames, or its robot's joints do not match.
+        InputError: the recording has no frames, its robot's joints do not match, or the offsets
+            are not one finite value per joint.
     """
     from perception.depth import depth_to_cloud
 
@@ -102,6 +112,11 @@ def load_session(recording, robot, sigma_q_rad: float, board: bool = True, cloud
         )
     flange = meta.frame_names.get("flange", "flange")
     Q = np.array([f.q for f in frames])
+    if joint_offset_rad is not None:
+        d = np.asarray(joint_offset_rad, dtype=np.float64)
+        if d.shape != (robot.nq,) or not np.all(np.isfinite(d)):
+            raise InputError(f"joint_offset_rad must be {robot.nq} finite values, got shape {d.shape}")
+        Q = Q - d
     T, cov = flange_poses(robot, Q, sigma_q_rad, flange)
     placement, T_place = _placements(np.array([f.T_world_base for f in frames]))
     intr = meta.intrinsics

@@ -28,8 +28,12 @@ class PoseStream:
         T = np.asarray(self.T, dtype=np.float64)
         if t.ndim != 1 or T.shape != (len(t), 4, 4) or len(t) < 3:
             raise DataFormatError(f"a pose stream needs K >= 3 times and (K, 4, 4) poses, got {t.shape}, {T.shape}")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(T))):
+            raise DataFormatError("pose stream times and poses must be finite")
         if np.any(np.diff(t) <= 0):
             raise DataFormatError("pose stream times must increase strictly (drop duplicate samples first)")
+        object.__setattr__(self, "t_s", t)  # the arrays, whatever sequences were given
+        object.__setattr__(self, "T", T)
 
     @cached_property
     def _slerp(self):

@@ -41,12 +41,15 @@ def log3_batch(R: np.ndarray) -> np.ndarray:
     factor = np.where(small, 0.5, angle / (2 * np.where(small, 1.0, s)))
     out = w * factor[:, None]
     near_pi = small & (angle > 1.0)
-    if near_pi.any():  # axis from the diagonal when the angle is ~pi
-        Rp = R[near_pi]
-        axis = np.sqrt(np.clip((np.diagonal(Rp, axis1=1, axis2=2) + 1) / 2, 0, 1))
-        signs = np.sign(np.stack([np.ones(len(Rp)), Rp[:, 0, 1] + Rp[:, 1, 0], Rp[:, 0, 2] + Rp[:, 2, 0]], 1))
-        signs[signs == 0] = 1
-        out[near_pi] = axis * signs * np.pi
+    if near_pi.any():  # R ~ 2 a a^T - I: the axis is the column of (R + I) / 2 with the largest diagonal
+        M = (R[near_pi] + np.eye(3)) / 2
+        k = np.argmax(np.diagonal(M, axis1=1, axis2=2), axis=1)
+        rows = np.arange(len(M))
+        axis = M[rows, :, k] / np.sqrt(np.maximum(M[rows, k, k], 1e-12))[:, None]
+        # the sign the (tiny) skew part points to: below pi the rotation is about +axis only
+        flip = np.einsum("ij,ij->i", axis, w[near_pi]) < 0
+        axis[flip] *= -1
+        out[near_pi] = axis * angle[near_pi, None]
     return out
 
 

@@ -306,10 +306,11 @@ class MotionPlanner:
         cfg = self.config
         start = self._check_endpoint(start, "start", StartInCollision)
         G = np.atleast_2d(np.asarray(goals, dtype=float))
-        valid_goals, first_error = [], None
-        for g in G:
+        valid_goals, valid_index, first_error = [], [], None  # goal_index counts the caller's goals
+        for gi, g in enumerate(G):
             try:
                 valid_goals.append(self._check_endpoint(g, "goal", GoalInCollision))
+                valid_index.append(gi)
             except GoalInCollision as e:
                 first_error = first_error or e
         if not valid_goals:
@@ -317,7 +318,7 @@ class MotionPlanner:
         checked0 = self.checker.states_checked
         t0 = time.perf_counter()
         # Straight line first: free in open space, and the planners would find it anyway.
-        for gi, g in enumerate(valid_goals):
+        for gi, g in zip(valid_index, valid_goals, strict=True):
             if sp.edge_valid(start, g):
                 return MotionPlan(
                     np.stack([start, g]),
@@ -363,5 +364,5 @@ class MotionPlanner:
         Q = np.array([st[0 : sp.n] for st in path.getStates()])
         d = np.linalg.norm(valid_goals - Q[-1], axis=1)
         return MotionPlan(
-            Q, int(np.argmin(d)), cfg.planner, plan_time, simplify_time, raw, self.checker.states_checked - checked0
+            Q, valid_index[int(np.argmin(d))], cfg.planner, plan_time, simplify_time, raw, self.checker.states_checked - checked0
         )

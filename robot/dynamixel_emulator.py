@@ -4,8 +4,7 @@ A child process owns the master side of a pty and answers instruction packets th
 way a chain of MX-series servos does; the slave side (:attr:`EmulatedBus.port_name`)
 is an ordinary tty that pyserial, the real ``dynamixel-sdk`` and
 :class:`robot.dynamixel.DynamixelArm` open like ``/dev/ttyUSB0``. Tests use it to
-drive the driver end to end; the planning CLI uses it to "execute on the bus"
-without hardware.
+drive the driver end to end without hardware.
 
 What is emulated: PING, READ_DATA, WRITE_DATA, REG_WRITE/ACTION, SYNC_WRITE and
 BULK_READ (the listed servos answer in order and, as on a real bus, a servo that

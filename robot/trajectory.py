@@ -22,8 +22,8 @@ class JointTrajectory:
     q: np.ndarray
 
     def __post_init__(self) -> None:
-        t = np.ascontiguousarray(self.t_s, dtype=float)
-        q = np.ascontiguousarray(self.q, dtype=float)
+        t = np.array(self.t_s, dtype=float, order="C")  # a copy: freezing it leaves the caller's array writable
+        q = np.array(self.q, dtype=float, order="C")
         if t.ndim != 1 or q.ndim != 2 or len(t) != len(q) or len(t) < 1:
             raise TrajectoryError(
                 f"trajectory needs t_s of shape (K,) and q of shape (K, n), got {t.shape} and {q.shape}"

@@ -2,7 +2,8 @@
 
 FK seeds, scan-to-scan edges (KISS-ICP then Open3D) and the hand-eye as an unknown, in one graph.
 ``--hand-eye CAL.json`` (from ``activepick calibrate``) starts from a calibrated hand-eye and its
-covariance; otherwise from the recording's nominal one.
+covariance, and takes the calibrated joint offsets off the readings; otherwise the recording's
+nominal hand-eye is the start.
 """
 
 from __future__ import annotations
@@ -41,14 +42,10 @@ def run(args: argparse.Namespace) -> int:
     from estimation.config import AlignmentConfig, GraphConfig, NoiseConfig
     from perception.recording import read_recording
     from robot import load_robot
+    from tools.rig import load_calibration
 
-    hand_eye = None
-    if args.hand_eye is not None:
-        cal = json.loads(args.hand_eye.read_text())
-        try:
-            hand_eye = _Calibrated(np.array(cal["T_flange_camera"]), np.array(cal["cov"]))
-        except KeyError as e:
-            raise ToolError(f"{args.hand_eye} is not a calibrate result (no {e})") from None
+    # a calibration: its hand-eye and covariance are the prior, its joint offsets come off the readings
+    cal = None if args.hand_eye is None else load_calibration(args.hand_eye)
     config = AlignmentConfig(
         graph=GraphConfig(noise=NoiseConfig(encoder_sigma_rad=math.radians(args.encoder_sigma_deg))),
         fused_voxel_m=args.voxel_mm * 1e-3,
@@ -57,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     )
     rec = read_recording(args.recording)
     robot = load_robot(rec.meta.robot)
-    res = align_views(rec, robot, hand_eye, config)
+    res = align_views(rec, robot, cal, config, joint_offset_rad=None if cal is None else cal.joint_offset_rad)
     np.set_printoptions(precision=5, suppress=True)
     print(f"aligned {len(rec)} views in {res.total_s:.2f} s (ICP {res.icp_s:.2f} s, graph {res.solve_s:.3f} s)")
     for i, (c, (ft, fr)) in enumerate(zip(res.cov_camera, res.fk_residual, strict=True)):
@@ -82,11 +79,3 @@ def run(args: argparse.Namespace) -> int:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=2) + "\n")
     return 0
-
-
-class _Calibrated:
-    """A calibration read back from JSON: what ``align_views`` reads from a HandEyeResult."""
-
-    def __init__(self, T_flange_camera, cov):
-        self.T_flange_camera = T_flange_camera
-        self.cov = cov

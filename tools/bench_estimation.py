@@ -19,11 +19,15 @@ import time
 
 import numpy as np
 
+from tools.argtypes import non_negative, positive
+
 DEG = np.pi / 180.0
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--trials", type=int, default=20, help="calibration trials (alignment: half as many, >= 2)")
+    parser.add_argument(
+        "--trials", type=positive, default=20, help="calibration trials (alignment: half as many, >= 2)"
+    )
     parser.add_argument("--robot", default="cyton", help="robot name (load_robot)")
     parser.add_argument(
         "--projected", action="store_true", help="board corners projected + noise, not rendered + detected"
@@ -41,7 +45,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip-real", action="store_true", help="leave out the real data sets")
     parser.add_argument("--skip-sim", action="store_true", help="leave out the simulated sessions")
     parser.add_argument("--skip-calibration", action="store_true", help="leave out the simulated board calibration")
-    parser.add_argument("--tracker-trials", type=int, default=5, help="simulated tracker recordings (0: none)")
+    parser.add_argument("--tracker-trials", type=non_negative, default=5, help="simulated tracker recordings (0: none)")
 
 
 def _stats(errors: list[tuple[float, float]]) -> dict:
@@ -133,7 +137,7 @@ def alignment(robot, trials: int, seed: int, errors=None) -> dict:
     from estimation.baselines import multiway_registration
     from estimation.config import AlignmentConfig
     from estimation.icp import ScanSet
-    from estimation.kinematics import flange_poses
+    from estimation.kinematics import flange_poses, hand_eye_at_encoder_zero
     from estimation.poses import exp_se3, inv, pose_error
     from tools.sim_estimation import FaultyScans, KinematicErrors, scan_session
 
@@ -197,7 +201,9 @@ def alignment(robot, trials: int, seed: int, errors=None) -> dict:
             pose_error(inv(res.T_base_camera[0]) @ a, inv(s.T_base_camera_true[0]) @ b)
             for a, b in zip(res.T_base_camera[1:], s.T_base_camera_true[1:], strict=True)
         ]
-        rows["he"].append(pose_error(res.T_flange_camera, s.T_flange_camera_true))
+        # against what joint readings can determine: the hand-eye at the wrist roll's encoder zero
+        X_observable = hand_eye_at_encoder_zero(robot, s.T_flange_camera_true, s.joint_offset_rad)
+        rows["he"].append(pose_error(res.T_flange_camera, X_observable))
         d_true = _surface_distance(s.scene, fuse(s.clouds_camera, s.T_base_camera_true, cfg.fused_voxel_m))
         d_est = _surface_distance(s.scene, res.fused)
         rows["d_true"].append(d_true)
@@ -272,6 +278,7 @@ def alignment(robot, trials: int, seed: int, errors=None) -> dict:
         "camera_error_note": "worst view's translation and worst view's rotation (each the max over the 5 views)",
         "camera_error_relative_to_view0": _stats(rows["rel"]),
         "targetless_hand_eye_error": he,
+        "targetless_hand_eye_truth": "the true hand-eye at the wrist roll's encoder zero (what readings determine)",
         "fused_distance_mm": {
             "estimated_median": 1e3 * med("d_est"),
             "true_poses_median": 1e3 * med("d_true"),

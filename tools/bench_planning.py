@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tools.argtypes import positive
+
 
 def _default_problems() -> Path:
     root = Path(__file__).resolve().parents[1]
@@ -32,9 +34,9 @@ def _default_problems() -> Path:
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--problems", type=Path, default=None, help="MotionBenchMaker folder (problems.json)")
     parser.add_argument("--part", choices=("all", "bin", "mbm"), default="all", help="which benchmark to run")
-    parser.add_argument("--scenes", type=int, default=100, help="bin-picking scenes")
+    parser.add_argument("--scenes", type=positive, default=100, help="bin-picking scenes")
     parser.add_argument(
-        "--limit", type=int, default=None, help="run only the first N MBM problems (spread over the sets)"
+        "--limit", type=positive, default=None, help="run only the first N MBM problems (spread over the sets)"
     )
     parser.add_argument("--no-exhaustive", action="store_true", help="skip the exhaustive search of failed scenes")
     parser.add_argument("--planner", default="RRTConnect", help="OMPL planner for both parts")

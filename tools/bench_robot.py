@@ -7,13 +7,15 @@ import time
 
 import numpy as np
 
+from tools.argtypes import positive
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", default="cyton", help="robot name (load_robot)")
     parser.add_argument("--frame", default="tcp", help="frame for FK and IK")
-    parser.add_argument("--targets", type=int, default=1000, help="IK targets (FK of random q)")
-    parser.add_argument("--batch", type=int, default=1000, help="states per batched FK call")
-    parser.add_argument("--repeats", type=int, default=7, help="timing repeats; the median is reported")
+    parser.add_argument("--targets", type=positive, default=1000, help="IK targets (FK of random q)")
+    parser.add_argument("--batch", type=positive, default=1000, help="states per batched FK call")
+    parser.add_argument("--repeats", type=positive, default=7, help="timing repeats; the median is reported")
 
 
 def _median_time_s(fn, repeats: int) -> float:

@@ -16,11 +16,13 @@ import time
 
 import numpy as np
 
+from tools.argtypes import non_negative, positive
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--objects", type=int, default=6, help="pipes per scene")
-    parser.add_argument("--scenes", type=int, default=5, help="scenes generated (seeds seed..seed+N-1)")
-    parser.add_argument("--frames", type=int, default=15, help="frames rendered per noise model")
+    parser.add_argument("--objects", type=non_negative, default=6, help="pipes per scene")
+    parser.add_argument("--scenes", type=positive, default=5, help="scenes generated (seeds seed..seed+N-1)")
+    parser.add_argument("--frames", type=positive, default=15, help="frames rendered per noise model")
     parser.add_argument("--camera", default="xtion", help="intrinsics preset")
 
 

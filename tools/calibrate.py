@@ -20,7 +20,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("recording", type=Path, help="recording folder (activepick scan --out)")
     parser.add_argument("--json", type=Path, required=True, help="where to write the result")
     parser.add_argument("--encoder-sigma-deg", type=float, default=0.1, help="joint-encoder noise, deg")
-    parser.add_argument("--corner-sigma-px", type=float, default=0.2, help="corner detection noise, px")
+    parser.add_argument(
+        "--corner-sigma-px", type=float, default=None, help="corner detection noise, px (default: NoiseConfig's, 0.5)"
+    )
     parser.add_argument(
         "--no-joint-offsets", action="store_true", help="do not estimate the arm's per-joint zero offsets"
     )
@@ -32,9 +34,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def build_config(args: argparse.Namespace):
     from estimation.config import CalibrationConfig, GraphConfig, NoiseConfig
 
-    if args.encoder_sigma_deg <= 0 or args.corner_sigma_px <= 0:
+    if args.encoder_sigma_deg <= 0 or (args.corner_sigma_px is not None and args.corner_sigma_px <= 0):
         raise ToolError("--encoder-sigma-deg and --corner-sigma-px must be > 0")
-    noise = NoiseConfig(encoder_sigma_rad=math.radians(args.encoder_sigma_deg), corner_sigma_px=args.corner_sigma_px)
+    noise = NoiseConfig(encoder_sigma_rad=math.radians(args.encoder_sigma_deg))
+    if args.corner_sigma_px is not None:
+        noise = noise.model_copy(update={"corner_sigma_px": args.corner_sigma_px})
     return CalibrationConfig(
         graph=GraphConfig(noise=noise),
         raise_if_not_observable=not args.allow_unobservable,

@@ -13,7 +13,7 @@ EXAMPLE = Path(__file__).parent / "config" / "cell_example.yaml"
 
 
 class _Placed(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     xyz_m: tuple[float, float, float]
     rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -49,7 +49,7 @@ class TableConfig(_Placed):
 
 
 class CellConfig(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     box: BoxConfig
     table: TableConfig

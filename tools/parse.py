@@ -34,16 +34,19 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="overrides the configuration's seed")
 
 
-def _hand_eye(rec, robot) -> np.ndarray:
+def _calibration(rec, robot) -> tuple[np.ndarray, np.ndarray | None]:
+    """The recording's hand-eye and joint offsets: its ``calibration.json`` when it has one, else nominal."""
+    from tools.rig import load_calibration
+
     calib = rec.root / "calibration.json"
     if calib.is_file():
-        try:
-            return np.array(json.loads(calib.read_text())["T_flange_camera"], dtype=np.float64).reshape(4, 4)
-        except (KeyError, ValueError, TypeError) as e:
-            raise ToolError(f"{calib}: needs a 4x4 'T_flange_camera' ({e})") from None
+        cal = load_calibration(calib)
+        if cal.joint_offset_rad is not None and cal.joint_offset_rad.shape != (robot.nq,):
+            raise ToolError(f"{calib}: joint_offsets_deg holds {cal.joint_offset_rad.size} values, {robot.nq} joints")
+        return cal.T_flange_camera, cal.joint_offset_rad
     if rec.meta.T_flange_camera_nominal is not None:
-        return np.asarray(rec.meta.T_flange_camera_nominal, dtype=np.float64)
-    return np.asarray(robot.T_flange_camera_nominal, dtype=np.float64)
+        return np.asarray(rec.meta.T_flange_camera_nominal, dtype=np.float64), None
+    return np.asarray(robot.T_flange_camera_nominal, dtype=np.float64), None
 
 
 def load_recording_cloud(folder: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -58,11 +61,12 @@ def load_recording_cloud(folder: Path) -> tuple[np.ndarray, np.ndarray]:
     if len(rec) == 0:
         raise ToolError(f"{folder}: the recording has no frames")
     robot = load_robot(rec.meta.robot)
-    X = _hand_eye(rec, robot)
+    X, offsets = _calibration(rec, robot)
     flange = rec.meta.frame_names.get("flange", "flange")
     points, origins = [], []
     for fr in tqdm(rec.frames, desc="views", unit="view", leave=False):
-        T = fr.T_world_base @ robot.fk(fr.q, flange) @ X
+        q = fr.q if offsets is None else fr.q - offsets  # the hand-eye holds for corrected readings
+        T = fr.T_world_base @ robot.fk(q, flange) @ X
         p = depth_to_cloud(fr.load_depth(), rec.meta.intrinsics, T_frame_camera=T)
         points.append(p)
         origins.append(np.broadcast_to(T[:3, 3], p.shape))

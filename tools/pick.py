@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tools.argtypes import positive
 from tools.errors import ToolError
 
 
@@ -28,7 +29,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--cell", type=Path, required=True, help="the bin and table (see tools/config/cell_example.yaml)"
     )
     parser.add_argument("--template", default="tee", help="pipe kind (straight, elbow, tee, cross) or a mesh file")
-    parser.add_argument("--max-views", type=int, default=4, help="view budget, the first view included")
+    parser.add_argument("--max-views", type=positive, default=4, help="view budget, the first view included")
     parser.add_argument("--look-only", action="store_true", help="stop after looking: plan no grasp, move nothing")
     parser.add_argument("--out", type=Path, default=Path("out/pick"), help="folder for report.json")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random choice")
@@ -43,8 +44,6 @@ def run(args: argparse.Namespace) -> int:
     from tools.cell import load_cell
     from tools.rig import load_calibration
 
-    if args.max_views < 1:
-        raise ToolError(f"--max-views must be >= 1, got {args.max_views}")
     for name in ("calibration", "cell"):
         if not getattr(args, name).is_file():
             raise FileNotFoundError(f"--{name} file not found: {getattr(args, name)}")

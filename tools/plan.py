@@ -152,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
 
         world = world.with_obstacles([mobile_base_obstacle()])
     arm = _open_arm(args, robot)
+    report = None
     try:
         q_start = np.asarray(arm.read_q(), dtype=float)
         timing = TimingConfig()
@@ -189,7 +190,9 @@ def run(args: argparse.Namespace) -> int:
             "stats": {k: (v if isinstance(v, int | float | str) else str(v)) for k, v in plan.stats.items()},
             "config": cfg.model_dump(mode="json"),
         }
+        _write(args.json, report)  # the plan is kept whatever happens on the arm
         if args.execute:
+            report["execution"] = {"arm": args.arm, "error": "did not finish"}
             arm.gripper_open()
             dev_approach = _execute(arm, plan.approach)
             arm.gripper_close()
@@ -203,8 +206,8 @@ def run(args: argparse.Namespace) -> int:
             }
     finally:
         arm.close()
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(report, indent=1) + "\n")
+        if report is not None:  # written again: with the execution, or with how far it got
+            _write(args.json, report)
     t = plan.timings_s
     print(
         f"{args.scene}: grasp of {plan.grasp.target} ({plan.grasp.part}) planned in {t['total_s'] * 1e3:.0f} ms, "
@@ -222,3 +225,8 @@ def run(args: argparse.Namespace) -> int:
             )
             return 1
     return 0
+
+
+def _write(path, report: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=1) + "\n")

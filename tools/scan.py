@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from perception.sim.noise import NoiseConfig
 from perception.sim.scene import SceneConfig
 from perception.sim.tracker import TrackerConfig
+from tools.argtypes import non_negative, positive
 from tools.errors import ToolError
 
 DEG = math.pi / 180.0
@@ -62,7 +63,7 @@ class ScanConfig(BaseModel):
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sim", action="store_true", help="simulate arm, camera and scene (required for now)")
-    parser.add_argument("--views", type=int, default=8, help="number of views (frames)")
+    parser.add_argument("--views", type=positive, default=8, help="number of views (frames)")
     parser.add_argument("--out", type=Path, required=True, help="recording folder to write")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing recording in --out")
     parser.add_argument("--board", action="store_true", help="calibration session: a checkerboard instead of the box")
@@ -70,7 +71,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--tracker", action="store_true", help="record external-tracker poses of flange and board markers"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of every random choice")
-    parser.add_argument("--objects", type=int, default=5, help="pipes in the box")
+    parser.add_argument("--objects", type=non_negative, default=5, help="pipes in the box")
     parser.add_argument("--camera", default="xtion", help="intrinsics preset: xtion, kinect, d405")
     parser.add_argument("--noise", default="blensor", choices=("none", "blensor", "nguyen"), help="depth-noise model")
     parser.add_argument(

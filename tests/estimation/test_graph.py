@@ -119,3 +119,15 @@ def test_moved_base_placement_is_estimated() -> None:
     T_cam_true = c.T_base_flange_true[7:] @ c.T_flange_camera
     errs = [pose_error(a, b)[0] for a, b in zip(res.T_base_camera[7:], T_cam_true, strict=True)]
     assert max(errs) < 1e-5
+
+
+def test_a_calibrated_prior_is_not_judged_unobservable() -> None:
+    from estimation.observability import check_hand_eye
+
+    prior = np.diag([1e-6] * 3 + [1e-8] * 3)  # a calibration's covariance: the views cannot narrow it
+    poses = [np.eye(4), np.eye(4)]
+    nothing_learned = check_hand_eye(prior, prior, poses)
+    assert not nothing_learned.observable and "NOT observable" in nothing_learned.message
+    given = check_hand_eye(prior, prior, poses, calibrated_prior=True)
+    assert given.observable and "given by its calibration" in given.message
+    assert given.std_ratio == pytest.approx(nothing_learned.std_ratio)

@@ -110,3 +110,19 @@ def test_incremental_alignment_agrees_with_batch(scan, cyton) -> None:
     d = [pose_error(a, b) for a, b in zip(est.T_base_camera, res.T_base_camera, strict=True)]
     assert max(e[0] for e in d) < 0.3e-3 and math.degrees(max(e[1] for e in d)) < 0.03
     assert len(inc.fused()) > 1000
+
+
+def test_a_view_the_incremental_alignment_refuses_leaves_it_as_it_was(scan, cyton) -> None:
+    from estimation.align import IncrementalAlignment
+    from estimation.errors import InputError
+
+    s, T, cov = scan.s, scan.T, scan.cov
+    inc = IncrementalAlignment(s.T_flange_camera_nominal, intrinsics=s.intrinsics, kinematics=cyton)
+    inc.add_view(s.clouds_camera[0], T[0], cov[0], s.Q_measured[0])
+    with pytest.raises(InputError, match="cov_flange"):
+        inc.add_view(s.clouds_camera[1], T[1], -cov[1], s.Q_measured[1])
+    with pytest.raises(InputError, match="q_measured"):  # refused by the graph, after the scan was taken in
+        inc.add_view(s.clouds_camera[1], T[1], cov[1], s.Q_measured[1][:3])
+    est = inc.add_view(s.clouds_camera[1], T[1], cov[1], s.Q_measured[1])
+    assert len(inc) == 2 and len(est.T_base_camera) == 2 and inc.edges == [(0, 1)]
+    assert len(inc.fused(0.0)) == len(s.clouds_camera[0]) + len(s.clouds_camera[1])

@@ -54,3 +54,13 @@ def test_dedupe_drops_repeated_stamps() -> None:
     t = np.array([0.0, 0.1, 0.1, 0.2, 0.3])
     s = dedupe(t, hand_at(t))
     assert len(s.t_s) == 4
+
+
+def test_a_stream_given_as_lists_works_like_arrays() -> None:
+    from estimation.timesync import PoseStream
+
+    stream = PoseStream([0.0, 1.0, 2.0], [np.eye(4)] * 3)
+    assert isinstance(stream.t_s, np.ndarray) and stream.T.shape == (3, 4, 4)
+    t_mid, speed = stream.angular_speed()
+    np.testing.assert_allclose(t_mid, [0.5, 1.5])
+    np.testing.assert_allclose(speed, 0.0, atol=1e-12)

@@ -88,3 +88,18 @@ def test_edge_resolution_bounds_tcp_travel(cyton):
     dense = res.densify(path)
     P = cyton.fk_batch(dense, "tcp")[:, :3, 3]
     assert np.max(np.linalg.norm(np.diff(P, axis=0), axis=1)) <= 0.01 + 1e-9
+
+
+def test_goal_index_counts_the_callers_goals_when_one_is_in_collision(cyton):
+    from planning.world import Obstacle
+
+    q0 = cyton.neutral_q()
+    g_bad, g_ok = q0.copy(), q0.copy()
+    g_bad[1], g_ok[0] = 0.8, 0.5
+    T = np.eye(4)
+    T[:3, 3] = cyton.fk(g_bad, "tcp")[:3, 3]  # a ball where the first goal puts the gripper
+    checker = CollisionChecker(cyton, World((Obstacle("ball", "sphere", (0.03,), T),)))
+    goals = np.stack([g_bad, g_ok])
+    plan = MotionPlanner(checker, MotionConfig()).plan(q0, goals)
+    assert plan.goal_index == 1
+    np.testing.assert_allclose(plan.path[-1], goals[plan.goal_index], atol=1e-9)

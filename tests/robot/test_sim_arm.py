@@ -80,3 +80,10 @@ def test_trajectory_validation():
     traj = JointTrajectory(np.array([0.0, 2.0]), np.array([[0.0], [1.0]]))
     assert traj.sample(1.0) == pytest.approx([0.5])
     assert traj.max_velocity() == pytest.approx([0.5])
+
+
+def test_a_trajectory_leaves_the_callers_arrays_writable():
+    t, q = np.array([0.0, 1.0]), np.zeros((2, 7))
+    path = JointTrajectory(t, q)
+    q[0, 0] = 1.0  # the caller's array, not the trajectory's
+    assert path.q[0, 0] == 0.0 and not path.q.flags.writeable

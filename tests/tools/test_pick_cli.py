@@ -37,6 +37,8 @@ def test_a_rotated_box_gets_its_rotation(tmp_path):
         (lambda d: d["box"].update(inner_size_m=[0.3, -0.2, 0.1]), "inner_size_m"),
         (lambda d: d["table"].pop("size_m"), "size_m"),
         (lambda d: d["box"].update(colour="red"), "colour"),
+        (lambda d: d["table"].update(xyz_m=[float("nan"), 0.0, -0.2]), "xyz_m"),
+        (lambda d: d["box"].update(wall_m=float("inf")), "wall_m"),
     ],
 )
 def test_a_bad_cell_file_names_the_field(tmp_path, edit, named):

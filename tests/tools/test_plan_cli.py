@@ -126,3 +126,21 @@ def test_execute_on_the_emulated_dynamixel_bus(tmp_path):
     report = json.loads(out.read_text())
     # The servos' 4096-tick resolution: the arm ends within a few ticks of the planned lift.
     assert report["execution"]["final_error_rad"] < 0.01
+
+
+def test_a_failed_execution_keeps_the_plan(tmp_path, monkeypatch):
+    import tools.plan
+    from robot.errors import DriverError
+
+    def stalls(arm, trajectory):
+        raise DriverError("servo 3 stalled")
+
+    monkeypatch.setattr(tools.plan, "_execute", stalls)
+    scene = tmp_path / "truth.json"
+    scene.write_text(json.dumps(_truth()))
+    out = tmp_path / "plan.json"
+    argv = ["plan", "--scene", str(scene), "--target", "straight", "--arm", "sim", "--execute", "--json", str(out)]
+    assert main(argv) == 1  # the driver's error is reported
+    report = json.loads(out.read_text())
+    assert report["target"] == "straight_0" and len(report["approach"]["q"]) >= 2
+    assert report["execution"]["error"] == "did not finish"

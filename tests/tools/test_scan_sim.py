@@ -116,3 +116,19 @@ def test_board_recording_calibrates_to_the_encoder_zero_truth(tmp_path, cyton):
     d_last = abs(truth["joint_offset_rad"][-1])
     assert d_last > math.radians(0.3)  # the case is one where the two truths differ plainly
     assert abs(pose_error(X, np.array(truth["T_flange_camera"]))[1] - d_last) < math.radians(0.1)
+
+
+def test_calibrated_joint_offsets_come_off_the_readings_of_a_session(tmp_path, cyton):
+    from estimation.session import load_session
+
+    out = tmp_path / "rec"
+    assert main(["scan", "--sim", "--views", "3", "--out", str(out), "--seed", "5", "--objects", "1"]) == 0
+    rec, truth = read_recording(out), read_truth(out)
+    offsets = np.array(truth["joint_offset_rad"])
+    q_true = np.array([t["q_true"] for t in truth["frames"]])
+    raw = load_session(rec, cyton, 1e-3, board=False)
+    corrected = load_session(rec, cyton, 1e-3, board=False, joint_offset_rad=offsets)
+    # what is left is the encoder noise (0.05 deg), not the offsets
+    assert np.max(np.abs(corrected.q_measured - q_true)) < math.radians(0.3)
+    np.testing.assert_allclose(raw.q_measured - corrected.q_measured, np.tile(offsets, (3, 1)), atol=1e-12)
+    np.testing.assert_allclose(corrected.T_base_flange[0], cyton.fk(corrected.q_measured[0], "flange"), atol=1e-12)
