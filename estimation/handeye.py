@@ -111,6 +111,19 @@ def _views(T_base_flange, cov_flange, board, tracker, has_camera, placement, Q=N
         Q = np.asarray(Q, dtype=np.float64)
         if Q.ndim != 2 or len(Q) != n:
             raise InputError(f"joint_readings must be (K={n}, n), got {Q.shape}")
+    per_view = {"cov_flange": cov_flange, "has_camera": has_camera, "placement": placement}
+    if board is not None:
+        per_view["board.corners_uv"] = board.corners_uv
+        if board.corner_ids:
+            per_view["board.corner_ids"] = board.corner_ids
+    if tracker is not None:
+        per_view |= {
+            "tracker.T_tracker_marker": tracker.T_tracker_marker,
+            "tracker.T_tracker_board": tracker.T_tracker_board,
+        }
+    for name, values in per_view.items():
+        if len(values) != n:
+            raise InputError(f"{name} holds {len(values)} entries, one per view is needed: {n}")
     views = []
     for i in range(n):
         uv = ids = None
@@ -123,20 +136,28 @@ def _views(T_base_flange, cov_flange, board, tracker, has_camera, placement, Q=N
             )
             if uv.ndim != 2 or uv.shape[1] != 2 or len(ids) != len(uv):
                 raise InputError(f"view {i}: corners must be (N, 2) with N ids, got {uv.shape}, {len(ids)} ids")
+            m = len(board.points_board)
+            if ids.dtype.kind not in "iu" or ids.min() < 0 or ids.max() >= m:
+                raise InputError(f"view {i}: corner ids must be integers in 0..{m - 1} (the board's corners)")
         views.append(
             View(
                 T_base_flange=check_pose(T_base_flange[i], f"T_base_flange[{i}]"),
                 cov_flange=np.asarray(cov_flange[i], dtype=np.float64),
                 corners_uv=uv,
                 corner_ids=ids,
-                T_tracker_marker=None if tracker is None else tracker.T_tracker_marker[i],
-                T_tracker_board=None if tracker is None else tracker.T_tracker_board[i],
+                T_tracker_marker=_tracked(tracker, "T_tracker_marker", i),
+                T_tracker_board=_tracked(tracker, "T_tracker_board", i),
                 has_camera=has_camera[i] or uv is not None,
                 placement=int(placement[i]),
                 q_measured=None if Q is None else Q[i],
             )
         )
     return tuple(views)
+
+
+def _tracked(tracker, name: str, i: int) -> np.ndarray | None:
+    T = None if tracker is None else getattr(tracker, name)[i]
+    return None if T is None else check_pose(T, f"tracker.{name}[{i}]")
 
 
 def closed_form_init(views: Sequence[View], board: BoardObservations, method: str = "park") -> np.ndarray | None:

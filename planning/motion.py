@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from planning.collision import CollisionChecker
 from planning.errors import GoalInCollision, PlanningInputError, PlanningTimeout, StartInCollision, UnknownPlannerError
+from planning.timing import subdivide
 
 _SEEDED: list[int] = []
 
@@ -148,11 +149,7 @@ class EdgeResolution:
         path = np.asarray(path, dtype=float)
         if len(path) < 2:
             return path.copy()
-        n = self.counts(np.diff(path, axis=0))
-        seg = np.repeat(np.arange(len(n)), n)
-        frac = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
-        out = path[seg] + frac[:, None] * (path[seg + 1] - path[seg])
-        return np.vstack([out, path[-1:]])
+        return subdivide(path, self.counts(np.diff(path, axis=0)))
 
 
 def _van_der_corput(n: int) -> np.ndarray:
@@ -364,5 +361,11 @@ class MotionPlanner:
         Q = np.array([st[0 : sp.n] for st in path.getStates()])
         d = np.linalg.norm(valid_goals - Q[-1], axis=1)
         return MotionPlan(
-            Q, valid_index[int(np.argmin(d))], cfg.planner, plan_time, simplify_time, raw, self.checker.states_checked - checked0
+            Q,
+            valid_index[int(np.argmin(d))],
+            cfg.planner,
+            plan_time,
+            simplify_time,
+            raw,
+            self.checker.states_checked - checked0,
         )

@@ -43,6 +43,11 @@ def _densify(path: np.ndarray, max_step: float) -> np.ndarray:
     if len(path) < 2:
         return path
     n = np.maximum(1, np.ceil(np.max(np.abs(np.diff(path, axis=0)), axis=1) / max_step)).astype(int)
+    return subdivide(path, n)
+
+
+def subdivide(path: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """``path`` (K, d) with segment k cut into ``n[k]`` >= 1 equal steps: (sum(n) + 1, d) states."""
     seg = np.repeat(np.arange(len(n)), n)
     frac = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
     return np.vstack([path[seg] + frac[:, None] * (path[seg + 1] - path[seg]), path[-1:]])

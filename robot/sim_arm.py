@@ -74,8 +74,11 @@ class SimulatedArm:
     def execute(self, trajectory: JointTrajectory) -> None:
         if trajectory.dof != self.robot.nq:
             raise TrajectoryError(f"trajectory has {trajectory.dof} joints, the arm {self.robot.nq}")
-        for k, q in enumerate(trajectory.q):
-            self._check_goal(q, f"trajectory point {k}")
+        Q = trajectory.q
+        outside = np.any((Q < self.robot.lower - 1e-6) | (Q > self.robot.upper + 1e-6), axis=1)
+        if outside.any():  # the first point outside, named as a goal would be
+            k = int(np.argmax(outside))
+            self._check_goal(Q[k], f"trajectory point {k}")
         vmax = trajectory.max_velocity()
         over = vmax > self.robot.velocity_limits * (1 + 1e-6)
         if np.any(over):

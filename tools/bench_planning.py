@@ -4,8 +4,9 @@
 the targets are tried (highest first) until one yields a plan. Time = scene truth -> world ->
 timed, re-checked trajectories. Scenes where the default planner finds nothing are searched
 exhaustively (every candidate, many IK seeds, long planner budgets) to tell "no grasp exists
-(as far as exhaustive search finds)" from "missed". Every returned trajectory is re-checked again
-here, with a fresh checker of the real (unpadded) geometry at half the planner's step.
+(as far as exhaustive search finds)" from "missed". Every returned approach trajectory is
+re-checked again here, with a fresh checker of the real (unpadded) geometry at half the planner's
+step (the lift, which carries the pipe, is checked by the planner's own held-object checker).
 
 (2) MotionBenchMaker: the valid problems of ``--problems`` with the example-robot-data Panda
 (convex link hulls, fingers as the problems assume them), RRTConnect with a 1 s budget: raw,

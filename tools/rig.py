@@ -127,24 +127,12 @@ def calibrate_on_board(rig: SimRig, out_dir: Path, views: int = 10, seed: int = 
     real session would be, and :func:`estimation.handeye.calibrate_hand_eye` reads it back.
     """
     from estimation.handeye import calibrate_hand_eye
-    from perception.board import Checkerboard
     from perception.recording import RecordingMeta, RecordingWriter, read_recording
-    from perception.sim.scene import LABEL_FIRST_OBJECT, NamedMesh, SceneConfig, generate_scene
-    from tools.scan import plan_scan_views
+    from perception.sim.scene import SceneConfig, generate_scene
+    from tools.scan import board_on_table, plan_scan_views
 
     rng = np.random.default_rng([seed, 11])
-    table = [m for m in generate_scene(SceneConfig(n_objects=0), seed=seed).meshes() if m.name == "table"]
-    board = Checkerboard(rows=6, cols=9, square_m=0.025)
-    T_base_board = np.eye(4)
-    T_base_board[:3, :3] = np.diag([1.0, -1.0, -1.0])  # face up: the board's z into the table
-    top = np.array([0.30, 0.0, SceneConfig().table_top_z_m + 0.003])
-    T_base_board[:3, 3] = top - T_base_board[:3, :3] @ [
-        board.cols * board.square_m / 2,
-        board.rows * board.square_m / 2,
-        0,
-    ]
-    v, t = board.mesh(0.003)
-    meshes = [*table, NamedMesh("board", LABEL_FIRST_OBJECT, v @ T_base_board[:3, :3].T + T_base_board[:3, 3], t)]
+    board, T_base_board, meshes, top = board_on_table(generate_scene(SceneConfig(n_objects=0), seed=seed))
     camera = rig.camera(meshes)
     robot = rig.robot
     meta = RecordingMeta(

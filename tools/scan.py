@@ -193,16 +193,38 @@ def plan_scan_views(
     return ordered
 
 
+def board_on_table(scene, yaw_rad: float = 0.0, thickness_m: float = 0.003):
+    """A 6 x 9 checkerboard (25 mm squares) face up at the centre of the scene's table, turned by ``yaw_rad``.
+
+    Returns:
+        The board, its pose ``T_base_board`` (its z into the table), the meshes to render (the
+        table and the board) and the board's top centre in the base frame.
+    """
+    from perception.board import Checkerboard
+    from perception.sim.scene import LABEL_FIRST_OBJECT, NamedMesh
+
+    board = Checkerboard(rows=6, cols=9, square_m=0.025)
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    T_base_board = np.eye(4)
+    T_base_board[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag([1.0, -1.0, -1.0])
+    centre_board = np.array([board.cols * board.square_m / 2, board.rows * board.square_m / 2, 0.0])
+    top = scene.T_base_table[:3, 3] + np.array([0, 0, thickness_m])
+    T_base_board[:3, 3] = top - T_base_board[:3, :3] @ centre_board
+    v, t = board.mesh(thickness_m)
+    meshes = [m for m in scene.meshes() if m.name == "table"]
+    meshes.append(NamedMesh("board", LABEL_FIRST_OBJECT, v @ T_base_board[:3, :3].T + T_base_board[:3, 3], t))
+    return board, T_base_board, meshes, top
+
+
 def run(args: argparse.Namespace) -> int:
     cfg = build_config(args)
     from tqdm import tqdm
 
     from estimation.kinematics import hand_eye_at_encoder_zero
-    from perception.board import Checkerboard
     from perception.camera import Intrinsics
     from perception.recording import RecordingMeta, RecordingWriter, write_truth_image
     from perception.sim.camera_sim import SimulatedCamera
-    from perception.sim.scene import LABEL_FIRST_OBJECT, NamedMesh, generate_scene
+    from perception.sim.scene import generate_scene
     from perception.sim.tracker import SimulatedTracker
     from robot import SimulatedArm, load_robot
 
@@ -218,18 +240,7 @@ def run(args: argparse.Namespace) -> int:
     scene = generate_scene(cfg.scene, seed=args.seed)
     board = T_base_board = None
     if cfg.board:
-        board = Checkerboard(rows=6, cols=9, square_m=0.025)
-        yaw = rng.uniform(-20, 20) * DEG
-        R = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]])
-        T_base_board = np.eye(4)
-        T_base_board[:3, :3] = R @ np.diag([1.0, -1.0, -1.0])  # face up: board z into the table
-        centre_board = np.array([board.cols * board.square_m / 2, board.rows * board.square_m / 2, 0.0])
-        thickness = 0.003
-        top = scene.T_base_table[:3, 3] + np.array([0, 0, thickness])
-        T_base_board[:3, 3] = top - T_base_board[:3, :3] @ centre_board
-        v, t = board.mesh(thickness)
-        meshes = [m for m in scene.meshes() if m.name == "table"]
-        meshes.append(NamedMesh("board", LABEL_FIRST_OBJECT, v @ T_base_board[:3, :3].T + T_base_board[:3, 3], t))
+        board, T_base_board, meshes, top = board_on_table(scene, rng.uniform(-20, 20) * DEG)
         target = top
     else:
         meshes = scene.meshes()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from synth import K, make_case
@@ -131,3 +133,21 @@ def test_a_calibrated_prior_is_not_judged_unobservable() -> None:
     given = check_hand_eye(prior, prior, poses, calibrated_prior=True)
     assert given.observable and "given by its calibration" in given.message
     assert given.std_ratio == pytest.approx(nothing_learned.std_ratio)
+
+
+@pytest.mark.parametrize(
+    ("change", "named"),
+    [
+        (lambda b: replace(b, corners_uv=b.corners_uv[:-1]), "board.corners_uv holds 11 entries"),
+        (
+            lambda b: replace(b, corner_ids=tuple(np.asarray(i) + len(b.points_board) for i in b.corner_ids)),
+            "corner ids must be integers in 0..53",
+        ),
+    ],
+)
+def test_observations_that_do_not_fit_the_views_are_named(change, named) -> None:
+    from estimation.errors import InputError
+
+    c = make_case(12, seed=4)
+    with pytest.raises(InputError, match=named):
+        solve_hand_eye(c.T_base_flange_meas, c.cov_flange, c.T_flange_camera, board=change(_board(c)))

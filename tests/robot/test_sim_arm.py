@@ -87,3 +87,12 @@ def test_a_trajectory_leaves_the_callers_arrays_writable():
     path = JointTrajectory(t, q)
     q[0, 0] = 1.0  # the caller's array, not the trajectory's
     assert path.q[0, 0] == 0.0 and not path.q.flags.writeable
+
+
+def test_a_trajectory_leaving_the_limits_is_refused_with_its_point_named(cyton):
+    arm = SimulatedArm(cyton)
+    q = np.zeros((3, 7))
+    q[2, 3] = cyton.upper[3] + 0.01
+    with pytest.raises(ConfigurationError, match=r"trajectory point 2 puts elbow_pitch"):
+        arm.execute(JointTrajectory(np.array([0.0, 1.0, 2.0]), q))
+    np.testing.assert_array_equal(arm.true_q, np.zeros(7))  # refused before it moved
