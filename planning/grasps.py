@@ -241,12 +241,15 @@ def grasp_candidates(
         Y = np.cross(Z, X)
         P = C - D[:, None] * Z
         above = np.clip(-Z[:, 2], 0.0, 1.0)
-        clearance = np.full(len(C), np.inf)
+        # distances depend on the centre only: once per centre, then repeated like C
+        clearance = np.full(len(centres), np.inf)
         for o in others:
-            clearance = np.minimum(clearance, point_obstacle_distance(C, o) - r)
-        wall_d = np.full(len(C), np.inf)
+            clearance = np.minimum(clearance, point_obstacle_distance(centres, o) - r)
+        wall_d = np.full(len(centres), np.inf)
         for o in walls:
-            wall_d = np.minimum(wall_d, point_obstacle_distance(C, o) - r)
+            wall_d = np.minimum(wall_d, point_obstacle_distance(centres, o) - r)
+        per_centre = len(dirs) * m
+        clearance, wall_d = np.repeat(clearance, per_centre), np.repeat(wall_d, per_centre)
         clear_term = np.clip(clearance / cfg.clearance_scale_m, 0.0, 1.0)
         wall_term = np.clip(wall_d / cfg.clearance_scale_m, 0.0, 1.0)
         score = cfg.w_above * above + cfg.w_clearance * clear_term + cfg.w_walls * wall_term
