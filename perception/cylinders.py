@@ -26,6 +26,7 @@ __all__ = [
     "perpendicular_basis",
     "point_line_distance",
     "refine_cylinder",
+    "refit_at_junctions",
 ]
 
 
@@ -747,6 +748,115 @@ def _share_junctions(points, normals, taken, fits, distance_m, cos_min, max_gap_
         sel = sel[_largest_run(t[sel, k], max_gap_m)]
         lo, hi = float(t[sel, k].min()), float(t[sel, k].max())
         out.append(replace(f, center=f.center + a[k] * 0.5 * (lo + hi), length_m=hi - lo, inliers=taken[sel]))
+    return out
+
+
+def refit_at_junctions(
+    fits: list[CylinderFit],
+    points: np.ndarray,
+    pairs: list[tuple[int, int]],
+    *,
+    band_m: float,
+    loss_scale_m: float,
+    min_inliers: int,
+    radius_min_m: float,
+    radius_max_m: float,
+    rng: np.random.Generator,
+    rays: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
+) -> list[CylinderFit]:
+    """Each cylinder of a junction refitted without the points inside its partner's volume.
+
+    At an elbow's bend or a T's or cross's crossing the other part's surface (its wall emerging
+    from this one, the end cap closing the bend, tangent to this wall along a line) passes both
+    the inlier band and the normal check of this cylinder for a centimetre or two, and being at
+    one end tilts the axis toward the other part (measured on the bench's elbows: 1-3 degrees,
+    0.3 on the true surface alone). Once both parts are found, a point within the partner's
+    radius plus ``band_m`` (the inlier band: its surface with the noise) of its axis, inside its
+    extent (and up to its radius beyond the junction), is no evidence for this one; this one's own
+    wall there is mostly hidden inside the partner anyway. A part that runs on past the junction
+    is refitted without those points; one that ends near it only when they lie significantly
+    outside its refitted surface (else they are its own wall). The refit starts from the current
+    fit, and keeps the inliers and the acceptance that the extraction gave; it is kept when at
+    least ``min_inliers`` points remain outside and its radius stays in range.
+
+    Args:
+        fits: accepted cylinders; inliers index ``points``.
+        pairs: index pairs of cylinders that meet (axes crossing within both extents).
+        rays, weights: per point, as in :func:`extract_cylinders`.
+
+    Returns:
+        The fits, those with a partner refitted (center the middle of the inliers' extent).
+    """
+    partners: dict[int, list[int]] = {}
+    for i, j in pairs:
+        partners.setdefault(i, []).append(j)
+        partners.setdefault(j, []).append(i)
+    out = list(fits)
+    for i, js in partners.items():
+        f = fits[i]
+        p = points[f.inliers]
+        inside = np.zeros(len(p), bool)
+        past = False
+        for j in js:
+            g = fits[j]
+            # the junction: where the axes pass closest, as offsets along each from its centre
+            w, b = f.center - g.center, float(f.axis @ g.axis)
+            den = max(1.0 - b * b, 1e-9)
+            tj = (w @ g.axis - b * (w @ f.axis)) / den
+            ti = (b * (w @ g.axis) - w @ f.axis) / den
+            # a part whose inliers run on past the junction (by half the partner's radius: an
+            # elbow's arm fitted through the bend, a cross's or a T's run) holds the partner's
+            # surface there
+            past |= min(ti + 0.5 * f.length_m, 0.5 * f.length_m - ti) >= 0.5 * g.radius_m
+            # the partner's volume reaches the junction and its radius beyond: a part fitted
+            # short of the bend still closes it
+            lo = min(-0.5 * g.length_m, tj - g.radius_m) - band_m
+            hi = max(0.5 * g.length_m, tj + g.radius_m) + band_m
+            v = p - g.center
+            t = v @ g.axis
+            d = np.sqrt(np.maximum(np.einsum("ij,ij->i", v, v) - t * t, 0.0))
+            inside |= (d < g.radius_m + band_m) & (t >= lo) & (t <= hi)
+        keep = f.inliers[~inside]
+        if len(keep) < min_inliers or not inside.any():
+            continue
+        c, a, r = _refine_on(
+            points,
+            rays,
+            weights,
+            keep,
+            _REFIT_POINTS,
+            f.center,
+            f.axis,
+            f.radius_m,
+            loss_scale_m,
+            rng,
+            _REFIT_ITERATIONS,
+        )
+        if not radius_min_m <= r <= radius_max_m:
+            continue
+        res = _residuals(p, None if rays is None else rays[f.inliers], c, a, r)
+        if not past:
+            # one that ends near the junction may hold some (an arm leaning into the bend) or
+            # none (an arm or a branch fitted on its own wall, whose base a cut would only take
+            # off: measured 0.1-0.3 -> 1.1-1.5 degrees on short arms): the points inside are the
+            # partner's when they lie outside the refitted surface, in front of it as the camera
+            # sees them (its own wall would be hidden behind its front), by three standard
+            # errors of their mean
+            outward = -res if rays is not None else res
+            se = np.std(outward[~inside]) / np.sqrt(inside.sum())
+            if outward[inside].mean() <= 3.0 * se:
+                continue
+        t = (p - c) @ a
+        lo, hi = float(t.min()), float(t.max())
+        out[i] = replace(
+            f,
+            center=c + a * 0.5 * (lo + hi),
+            axis=a,
+            radius_m=r,
+            length_m=hi - lo,
+            rms_m=float(np.sqrt(np.mean(res**2))),
+        )
     return out
 
 

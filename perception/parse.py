@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from perception.clusters import euclidean_clusters
-from perception.cylinders import extract_cylinders, merge_collinear
+from perception.cylinders import extract_cylinders, merge_collinear, refit_at_junctions
 from perception.errors import CloudError
 from perception.filters import as_points, estimate_noise, estimate_normals, voxel_downsample
 from perception.graph import CylinderGraph, Node, build_graph
@@ -136,6 +136,12 @@ def _per_point_rays(points: np.ndarray, viewpoint: np.ndarray | None) -> np.ndar
     return u / np.maximum(np.linalg.norm(u, axis=1), 1e-12)[:, None]
 
 
+def _cell_means(values: np.ndarray, cell: np.ndarray, n: int) -> np.ndarray:
+    """(n, 3) unit means of (N, 3) unit ``values`` grouped by ``cell`` (N,) in 0..n-1."""
+    m = np.column_stack([np.bincount(cell, weights=values[:, k], minlength=n) for k in range(3)])
+    return m / np.maximum(np.linalg.norm(m, axis=1), 1e-12)[:, None]
+
+
 def _junctions(fits, gap_m: float, reach_m: float) -> list[tuple[int, int]]:
     """Pairs of non-parallel cylinders whose axes meet (within ``gap_m``) inside both extents
     (each extended by the other's radius and ``reach_m``: the part nearest a junction is often
@@ -243,6 +249,8 @@ def parse_scene(
         sample_size=pc.sample_size,
         rng=rng,
         connect_m=1.5 * pc.coarse_voxel_m,
+        rays=None if rays is None else _cell_means(rays, fine_to_coarse, len(coarse)),
+        max_convexity_per_m=pc.max_convexity_per_m,
     )
     point_plane = np.full(len(vox), -1, np.int64)
     if planes:
@@ -360,14 +368,36 @@ def parse_scene(
         weights=counts,
         point_spacing_m=cfg.voxel.voxel_m,
     )
+    # a wrong model collects the points within its band of any surface it passes near: the band
+    # widens with the noise, and so does the evidence a cylinder needs (measured on the bench's
+    # scenes at 0.16-0.3 px: false cylinders had 86-250 inliers, true ones 245 or more). Checked
+    # once the pieces of a pipe are merged, so that they count together.
+    min_inliers = yc.min_inliers * distance / yc.distance_m
+    strong = [k for k, f in enumerate(merged) if len(f.inliers) >= min_inliers]
+    merged, groups = [merged[k] for k in strong], [groups[k] for k in strong]
     # clusters joined by a merged cylinder are one object, and so are clusters whose cylinders
     # meet at a junction (the normal-angle condition cuts a T or an elbow where its parts meet)
     cluster_groups = [[fit_cluster[g] for g in grp] for grp in groups]
+    junctions = _junctions(merged, yc.junction_gap_m, yc.junction_reach_m)
     links = [
         [cluster_groups[i][0], cluster_groups[j][0]]
-        for i, j in _junctions(merged, yc.junction_gap_m, yc.junction_reach_m)
+        for i, j in junctions
         if cluster_groups[i][0] != cluster_groups[j][0]
     ]
+    if yc.refit_junctions and junctions:
+        merged = refit_at_junctions(
+            merged,
+            vox,
+            junctions,
+            band_m=distance,
+            loss_scale_m=distance,
+            min_inliers=yc.min_inliers,
+            radius_min_m=yc.radius_min_m,
+            radius_max_m=yc.radius_max_m,
+            rng=rng,
+            rays=rays,
+            weights=counts,
+        )
     root = _union_find(n_clusters, cluster_groups + links) if n_clusters else np.empty(0, np.int64)
     timings["cylinders"] = time.perf_counter() - t
 

@@ -66,6 +66,14 @@ class PlaneConfig(_Stage):
     """Fine points of a plane's coarse cells within this distance of it are removed ..."""
     noise_sigmas: float = Field(2.5, ge=0)
     """... or within this many standard deviations of the measured noise."""
+    max_convexity_per_m: float | None = Field(3.0, gt=0)
+    """With a viewpoint, a plane whose coarse normals diverge toward the sensor by more than this
+    mean curvature (1/m) is a fat pipe's top, not a plane (None = no check). A cylinder of radius
+    r has 1/(2r) on average; measured on the coarse normals about half of it, 1/(4r): 5.8-5.9 on
+    3.9-4.5 cm pipes, while tables, box floors and walls gave -2.6 to +2.0 (concave at their
+    borders). 3 keeps pipes up to the cylinder stage's 8 cm radius off the planes (measured on
+    the ``activepick bench perception`` scenes: cylinders found 93.0 -> 95.1 % at 0.16 px, the
+    other levels unchanged)."""
     max_planes: int = Field(10, ge=0)
     hypotheses: int = Field(200, ge=1)
     sample_size: int = Field(1500, ge=10)
@@ -100,7 +108,12 @@ class CylinderConfig(_Stage):
     min_inliers: int = Field(80, ge=6)
     """... like a cluster (:attr:`ClusterConfig.min_points`): fewer 4 mm voxels (~13 cm2) fit a
     random cylinder too easily on a noisy cloud (measured at 0.16-0.19 px: half the false
-    cylinders had 40-80 inliers, no true one)."""
+    cylinders had 40-80 inliers, no true one). On noisy clouds it grows in proportion to the inlier
+    distance (``noise_sigmas`` x noise over ``distance_m``): points within a wider band of a
+    surface fit a wrong model too (measured on the ``activepick bench perception`` scenes at
+    0.16-0.3 px: false cylinders had 86-250 inliers, true ones 245 or more; false cylinders a
+    scene 0.25 -> 0.15, 0.45 -> 0.30, 0.65 -> 0.40 at 0.16, 0.19, 0.3 px, none found lost there,
+    one of 80 inliers lost at 0.1 px)."""
     min_length_m: float = Field(0.0, ge=0)
     """Shorter pieces are not kept (0 = any length)."""
     min_arc_deg: float = Field(90.0, ge=0, le=360)
@@ -118,6 +131,13 @@ class CylinderConfig(_Stage):
     (measured on the ``activepick bench perception`` scenes: false cylinders 0.40 -> 0.30 a scene
     at 0.16 px and 0.65 -> 0.40 at 0.19 px, found 90 -> 92 % at 0.19 px and 79 -> 84 % at 0.3 px,
     axis p90 1.9 -> 1.5 degrees at 0.3 px; the same direction on two other seed ranges)."""
+    refit_junctions: bool = True
+    """Once every cylinder is found, refit each one that meets another (an elbow's arms, a T's or
+    a cross's runs) without its points inside the other's volume
+    (:func:`perception.cylinders.refit_at_junctions`): the other part's wall and end cap there
+    pass the inlier checks and tilt the axis toward it (measured on the ``activepick bench
+    perception`` scenes: axis error p90 0.55 -> 0.01 degree noise-free, 0.79 -> 0.36 at 0.1 px,
+    1.23 -> 0.56 at 0.16 px, 1.21 -> 0.89 at 0.19 px; about neutral at 0.3 px)."""
     pair_max_distance_m: float = Field(0.08, gt=0)
     max_gap_m: float = Field(0.025, gt=0)
     """Inliers further apart than this along the axis are different cylinders."""

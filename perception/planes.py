@@ -55,6 +55,8 @@ def remove_planes(
     sample_size: int,
     rng: np.random.Generator,
     connect_m: float | None = None,
+    rays: np.ndarray | None = None,
+    max_convexity_per_m: float | None = None,
 ) -> tuple[list[Plane], np.ndarray]:
     """Find planes one after the other and label their points.
 
@@ -62,7 +64,12 @@ def remove_planes(
     normals are within ``normal_angle_deg`` of its normal (the normal check keeps pipes lying on
     the floor off the floor plane). With ``connect_m``, only the connected pieces (points closer
     than ``connect_m`` linked) of at least ``min_inliers`` points count: the tops of pipes of one
-    size lying side by side are coplanar strips, not a plane.
+    size lying side by side are coplanar strips, not a plane. With ``rays`` (unit viewing
+    directions, sensor to point) and ``max_convexity_per_m``, a plane whose points bulge toward
+    the sensor (:func:`_convexity`) more than that is no plane but the top of a fat pipe, whose
+    strip within the inlier band and the normal check can hold more points than a plane needs
+    (measured on the bench's 3.9-4.5 cm crosses: 60 % of their points taken). Its points stay
+    for the clusters.
 
     Returns:
         The planes, largest first, and the (N,) plane index of each point (-1 = on no plane).
@@ -109,6 +116,10 @@ def remove_planes(
             break
         keep = mask if connect_m is None else _large_pieces(pf, mask, connect_m, min_inliers)
         free_next = free[~mask]
+        if keep.sum() >= min_inliers and rays is not None and max_convexity_per_m is not None and connect_m is not None:
+            on = free[keep]
+            if _convexity(points[on], normals[on], rays[on], n, connect_m) > max_convexity_per_m:
+                keep[:] = False
         if keep.sum() >= min_inliers:
             n, d = fit_plane(pf[keep])
             labels[free[keep]] = len(planes)
@@ -131,3 +142,23 @@ def _large_pieces(points: np.ndarray, mask: np.ndarray, connect_m: float, min_po
     out = np.zeros_like(mask)
     out[idx[big]] = True
     return out
+
+
+def _convexity(points: np.ndarray, normals: np.ndarray, rays: np.ndarray, normal: np.ndarray, pair_m: float) -> float:
+    """Mean normal curvature (1/m) of a surface patch, positive where it bulges toward the sensor.
+
+    Over the pairs of points closer than ``pair_m``, the mean of ``(n_j - n_i) . (p_j - p_i) /
+    |p_j - p_i|^2``, normals turned to face the sensor: a plane's normals are parallel (0, and
+    negative at its concave borders with walls and objects), a cylinder's of radius r diverge
+    (1/r across its axis, 0 along it: 1/(2r) on average).
+    """
+    from scipy.spatial import cKDTree
+
+    front = np.sign(-(rays @ normal).sum()) or 1.0  # the plane's normal as the sensor sees it
+    n = normals * np.where(normals @ normal >= 0, front, -front)[:, None]
+    pairs = cKDTree(points).query_pairs(pair_m, output_type="ndarray")
+    if len(pairs) == 0:
+        return 0.0
+    d = points[pairs[:, 1]] - points[pairs[:, 0]]
+    dn = n[pairs[:, 1]] - n[pairs[:, 0]]
+    return float(np.mean(np.einsum("ij,ij->i", dn, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12)))

@@ -255,3 +255,46 @@ def test_cylinders_sharing_points_are_refitted_on_their_own():
     assert on_branch[run_fit.inliers].mean() < 0.05
     assert _angle_deg(run_fit.axis, a1) < 0.3 and abs(run_fit.radius_m - r1) < 0.0008
     assert _angle_deg(branch_fit.axis, a2) < 0.3 and abs(branch_fit.radius_m - r2) < 0.0008
+
+
+def test_junction_refit_cuts_the_partner_out_of_a_run_not_off_a_branch():
+    """A T's run, fitted with a 3-degree lean, is refitted on its points outside the branch's
+    volume (back to within 0.05 degree); the branch ends at the run and is left as it is."""
+    from perception.cylinders import CylinderFit, refit_at_junctions
+
+    rng = np.random.default_rng(0)
+    r = 0.025
+
+    def surface(center, axis, length, n):
+        e1 = np.cross(axis, [0, 0, 1.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(axis, e1)
+        phi, t = rng.uniform(0, 2 * np.pi, n), rng.uniform(-length / 2, length / 2, n)
+        return center + t[:, None] * axis + r * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+
+    x, y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    run = surface(np.zeros(3), x, 0.22, 3000)
+    run = run[~((np.abs(run[:, 0]) < r) & (run[:, 1] > 0))]  # hidden inside the branch
+    branch = surface(0.055 * y, y, 0.11, 1500)
+    branch = branch[np.hypot(branch[:, 1], branch[:, 2]) > r]  # hidden inside the run
+    points = np.vstack([run, branch])
+    n_run = len(run)
+    lean = np.array([np.cos(np.radians(3)), np.sin(np.radians(3)), 0.0])
+    fits = [
+        CylinderFit(np.zeros(3), lean, r, 0.22, np.arange(len(points)), 360.0, 0.0),  # took the branch's base too
+        CylinderFit(0.055 * y, y, r, 0.11, np.arange(n_run, len(points)), 360.0, 0.0),
+    ]
+    out = refit_at_junctions(
+        fits,
+        points,
+        [(0, 1)],
+        band_m=0.005,
+        loss_scale_m=0.005,
+        min_inliers=40,
+        radius_min_m=0.008,
+        radius_max_m=0.1,
+        rng=np.random.default_rng(0),
+    )
+    assert _angle_deg(out[0].axis, x) < 0.05 and abs(out[0].radius_m - r) < 1e-4
+    np.testing.assert_array_equal(out[0].inliers, fits[0].inliers)  # the inliers stay
+    assert out[1] is fits[1]

@@ -107,3 +107,71 @@ def test_rendered_tee_is_detected_at_its_pose():
             errs.append((np.linalg.norm(T[:3, 3] - Tt[:3, 3]), dr))
     dt, dr = min(errs, key=lambda e: e[0] + e[1] / 1000)
     assert dt < 0.005 and dr < 3.0
+
+
+def test_cylinders_need_more_inliers_on_a_noisier_cloud():
+    """The inliers a cylinder needs grow with the inlier band (noise_sigmas x noise over the
+    floor distance_m): a short pipe with 148 inliers at 0.5 mm noise stands, one with 266 at
+    5 mm noise (band 13 mm, 2.7 x the floor: 110 -> ~290 needed) does not."""
+    cfg = ParseConfig(cylinders={"min_inliers": 110})
+    found = []
+    for sigma in (0.001, 0.008):
+        rng = np.random.default_rng(0)
+        table = view_plane([0, 0, -1.0], 0.8, 0.3, sigma, rng)
+        pipe, _ = view_cylinder([0.0, 0.0, 0.78], [1.0, 0.3, 0], 0.02, 0.03, sigma, rng)
+        found.append(parse_scene(np.vstack([table, pipe]), cfg, viewpoint=np.zeros(3)).cylinders)
+    assert len(found[0]) == 1 and abs(found[0][0].radius_m - 0.02) < 0.001
+    assert found[1] == ()
+    # the default (80 at the floor) keeps the noisy one: ~210 needed
+    rng = np.random.default_rng(0)
+    table = view_plane([0, 0, -1.0], 0.8, 0.3, 0.008, rng)
+    pipe, _ = view_cylinder([0.0, 0.0, 0.78], [1.0, 0.3, 0], 0.02, 0.03, 0.008, rng)
+    assert len(parse_scene(np.vstack([table, pipe]), viewpoint=np.zeros(3)).cylinders) == 1
+
+
+@pytest.fixture(scope="module")
+def rendered_elbow():
+    """An elbow (r = 3 cm, arms 12 cm) in a box, two noise-free views 0.8 m away, and its truth."""
+    from perception.camera import Intrinsics
+    from perception.sim.pipes import elbow_pipe
+    from perception.sim.render import DepthRenderer
+    from perception.sim.scene import SceneConfig, generate_scene
+    from perception.views import look_at
+
+    scene = generate_scene(SceneConfig(box_inner_m=(0.5, 0.4, 0.14)), seed=0, models=[elbow_pipe(0.03, 0.12)])
+    intr = Intrinsics.preset("kinect")
+    renderer = DepthRenderer(scene.meshes(), intr)
+    depths = []
+    for eye in ([0.3, 0.3, 0.8], [0.5, -0.3, 0.8]):
+        T = look_at(np.array(eye), scene.box_center_base)
+        depths.append((T, renderer.render(T).depth))
+    return intr, depths, scene.objects[0].model.cylinders_in(scene.objects[0].T_base_object)
+
+
+def _parse_views(intr, depths, sigma_px, config=None):
+    from perception.depth import depth_to_cloud
+    from perception.sim.noise import NoiseConfig, apply_noise
+
+    rng = np.random.default_rng(0)
+    pts, origins = [], []
+    for T, depth in depths:
+        d = depth if sigma_px == 0 else apply_noise(depth, NoiseConfig(model="blensor", sigma_px=sigma_px), rng)
+        p = depth_to_cloud(d, intr, T_frame_camera=T)
+        pts.append(p)
+        origins.append(np.broadcast_to(T[:3, 3], p.shape))
+    return parse_scene(np.vstack(pts), config, viewpoint=np.vstack(origins))
+
+
+@pytest.mark.parametrize(("sigma_px", "tol_deg"), [(0.0, 0.1), (0.19, 1.0)])
+def test_elbow_arms_do_not_lean_toward_each_other(rendered_elbow, sigma_px, tol_deg):
+    """Each arm's fit takes in the other arm's wall and end cap at the bend; refitted without the
+    points inside the other arm's volume it does not lean (measured without the refit: 0.37 and
+    0.72 degrees noise-free, 1.7 and 1.6 at 0.19 px; with it 0.004 / 0.001 and 0.44 / 0.34)."""
+    intr, depths, truth = rendered_elbow
+    sm = _parse_views(intr, depths, sigma_px)
+    assert len(sm.cylinders) == 2
+    for t in truth:
+        err = min(_angle_deg(c.axis, t.axis) for c in sm.cylinders)
+        assert err < tol_deg
+        best = min(sm.cylinders, key=lambda c: _angle_deg(c.axis, t.axis))
+        assert abs(best.radius_m - t.radius_m) < 0.001
