@@ -5,7 +5,10 @@ One loop drives a simulated rig and a real one: it sees the arm and the camera o
 
 1. captures a frame where the arm holds the camera and integrates it into the occupancy grid,
 2. aligns all views so far in one graph (FK priors + hand-eye + ICP edges),
-3. parses the fused cloud and matches the target's template,
+3. parses the fused cloud inside the box, with settings the target's smallest part can meet
+   (:func:`parse_config_for`), and matches the target's template; a match whose surface
+   stands in space seen free, or one of its parts going on through a junction in the points
+   (a cross whose fourth arm was seen but not fitted, :func:`goes_on_through`), is dropped,
 4. stops when the best detection is complete enough or the view budget is spent, else
 5. chooses the next view (next best view, or a baseline), plans a collision-free path there
    through known free space and executes it.
@@ -30,6 +33,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from perception.matching import interior_junction
 from planning.errors import PlanningError, PlanningInputError
 from planning.nbv import NBVConfig, ViewScore, ViewScorer, part_hypotheses, posed, template_surface, views_around
 from planning.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
@@ -56,7 +60,11 @@ class ActiveConfig(BaseModel):
     circle_distance_m: float = Field(0.45, gt=0)
     ik_restarts: int = Field(2, ge=0, description="IK restarts per candidate view")
     match_radius_tol_m: float = Field(
-        0.003, gt=0, description="template and scene cylinders match within this radius (measured to ~1 mm)"
+        0.002,
+        gt=0,
+        description="template and scene cylinders match within this radius: the fits of a 1.2 cm T's parts on "
+        "the loop's fused clouds (bench active's scenes, 84 fits) err by 0.09 mm median, 0.47 mm p95; at 3 mm a "
+        "1.45 cm cross with a hidden arm passed for the T",
     )
     max_free_fraction: float = Field(
         0.1, ge=0, le=1, description="a detection whose template surface lies this much in seen-free space is dropped"
@@ -78,6 +86,19 @@ class ActiveConfig(BaseModel):
     sigma_q_rad: float = Field(0.002, gt=0, description="joint-encoder noise for the FK priors")
     align: bool = True
     speed_scale: float = Field(0.5, gt=0, le=1)
+    wall_clearance_m: float = Field(
+        0.006,
+        ge=0,
+        description="the parse sees only points inside the box's inner walls by at least this (the walls are "
+        "known; left in, a wall the plane search misses joins every pipe touching it in one cluster)",
+    )
+    min_part_seen: float = Field(
+        0.5,
+        gt=0,
+        le=1,
+        description="with the parser's defaults, a cylinder (and a cluster) needs no more points than this share "
+        "of the template's smallest part's camera-facing side gives (see parse_config_for)",
+    )
     nbv: NBVConfig = NBVConfig()
     seed: int = 0
 
@@ -150,10 +171,137 @@ class Workcell:
     def table_dict(self) -> dict:
         return {"T_base_table": self.T_base_table, "size_m": self.table_size_m}
 
+    def inside(self, points: np.ndarray, wall_clearance_m: float = 0.0) -> np.ndarray:
+        """Mask of points inside the box's inner walls by ``wall_clearance_m``, above its floor's underside.
+
+        The loop parses only these: the target lies in the box, and the walls and the table are
+        known. Left in the cloud, a wall the parser's plane search misses (it may find two walls
+        of five) is one surface with every pipe touching it: a cluster so large that the cylinder
+        search gives up on it, and the target's cylinders are never fitted. The floor stays: its
+        plane is found reliably, and pipes lie on it.
+        """
+        T = self.T_base_box
+        local = (np.asarray(points, float) - T[:3, 3]) @ T[:3, :3]
+        half = np.array(self.box_inner_m[:2]) / 2 - wall_clearance_m
+        return np.all(np.abs(local[:, :2]) < half, axis=1) & (local[:, 2] > -self.wall_m)
+
     @property
     def box_center_base(self) -> np.ndarray:
         """Centre of the box's inner volume."""
         return self.T_base_box[:3, 3] + self.T_base_box[:3, 2] * self.box_inner_m[2] / 2
+
+
+def facing_points(template, voxel_m: float) -> float:
+    """Voxels of ``voxel_m`` on the camera-facing side of the template's smallest part.
+
+    A part's facing side is half its circumference times its exposed length: the node's length
+    less, at each end where another node's axis meets it (a T's branch at its run), that node's
+    radius (inside the other node there is no surface).
+    """
+    nodes = template.graph.nodes
+    least = np.inf
+    for i, n in enumerate(nodes):
+        exposed = n.length_m
+        for j, m in enumerate(nodes):
+            c = float(n.axis @ m.axis)
+            if j == i or abs(c) > 0.9:  # near parallel axes do not meet
+                continue
+            w = m.center - n.center
+            at = float((w @ n.axis - c * (w @ m.axis)) / (1.0 - c * c))  # where m's axis meets n's
+            if abs(abs(at) - n.length_m / 2) <= m.radius_m:
+                exposed -= m.radius_m
+        least = min(least, np.pi * n.radius_m * max(exposed, 0.0) / voxel_m**2)
+    return float(least)
+
+
+def parse_config_for(template, base=None, min_part_seen: float = 0.5, band_radii: float = 0.3, max_cylinders: int = 12):
+    """The parser's settings for finding ``template`` in a fused cloud of a pile.
+
+    ``base`` (default: the parser's defaults) with, where it asks for more:
+
+    - the cluster and cylinder point minimums no higher than ``min_part_seen`` of what the
+      template's smallest part shows (:func:`facing_points` at the parser's voxel). The
+      defaults (80 points of 4 mm, ~13 cm2) suit pipes of 1.5-4.5 cm radius; a 1.2 cm T's
+      branch, 3.2 cm beyond its run, shows ~75 such points when fully in sight, so with them its
+      cylinder is never found, however well it is seen;
+    - the cylinder inlier band no wider than ``band_radii`` of the template's smallest radius
+      (the noise still widens it, see :class:`perception.parse_config.CylinderConfig`): the
+      default 5 mm is 40 % of a 1.2 cm radius, and a first fit across a neighbour's surface
+      takes a short part's points with it;
+    - at least ``max_cylinders`` a cluster: in a fused cloud a pile's touching pipes are one
+      cluster, 3-6 pipes of up to two cylinders each.
+    """
+    from perception.parse_config import ParseConfig
+
+    base = base or ParseConfig()
+    need = max(6, int(min_part_seen * facing_points(template, base.voxel.voxel_m)))
+    r_min = min(n.radius_m for n in template.graph.nodes)
+    clusters = base.clusters.model_copy(update={"min_points": min(base.clusters.min_points, need)})
+    yc = base.cylinders
+    cylinders = yc.model_copy(
+        update={
+            "min_inliers": min(yc.min_inliers, need),
+            "distance_m": min(yc.distance_m, band_radii * r_min),
+            "max_cylinders": max(yc.max_cylinders, max_cylinders),
+        }
+    )
+    return base.model_copy(update={"clusters": clusters, "cylinders": cylinders})
+
+
+def _open_sides(template, pose: np.ndarray):
+    """Per template part ending in another's middle (a T's branch at its run), posed by ``pose``:
+    (its centre, axis, radius, length, the other's centre, axis and radius, its mirror image's
+    centre through the other's axis: where a look-alike, a cross, goes on)."""
+    nodes = template.graph.nodes
+    T = np.asarray(pose, float)
+    for i, n in enumerate(nodes):
+        for j, m in enumerate(nodes):
+            if j == i or interior_junction(m, n) is None:
+                continue  # n does not end in m's middle
+            a_n, c_n = T[:3, :3] @ n.axis, T[:3, :3] @ n.center + T[:3, 3]
+            a_m, c_m = T[:3, :3] @ m.axis, T[:3, :3] @ m.center + T[:3, 3]
+            w = c_n - c_m
+            c = float(a_m @ a_n)
+            junction = c_m + float((w @ a_m - c * (w @ a_n)) / (1.0 - c * c)) * a_m  # where n's axis meets m's
+            yield c_n, a_n, n.radius_m, n.length_m, c_m, a_m, m.radius_m, 2 * junction - c_n
+
+
+def goes_on_through(template, detection, scene, band_m: float = 0.003, max_ratio: float = 0.5) -> bool:
+    """Whether the scene's points show a part the template ends at another's axis going on through it.
+
+    A T's branch ends at its run; a cross's second run goes on beyond it. The matcher tells
+    them apart by the cylinders (:func:`perception.matching.match_objects`), but a cross's
+    fourth arm, well in sight, may not have been fitted (its points taken by its neighbours'
+    fits, or left over): then a cross with the T's radius passes for a complete T. So the points
+    are counted: on the part's surface beyond the other's (within ``band_m``, normals radial,
+    off every plane), and on its mirror image through the other's axis. A T has nothing there;
+    when the mirror holds ``max_ratio`` or more of the part's own count, it is not a T.
+    """
+    keep = scene.point_plane < 0
+    pts, normals = scene.points[keep], scene.normals[keep]
+    cos_radial = np.cos(np.radians(30.0))
+
+    def on_surface(centre, axis, radius_m, length_m, other_centre, other_axis, other_radius_m) -> int:
+        rel = pts - centre
+        u = rel @ axis
+        radial = rel - u[:, None] * axis
+        d = np.linalg.norm(radial, axis=1)
+        off_other = np.linalg.norm(np.cross(pts - other_centre, other_axis), axis=1)
+        facing = np.abs(np.einsum("ij,ij->i", normals, radial)) > cos_radial * np.maximum(d, 1e-12)
+        return int(
+            (
+                (np.abs(u) < length_m / 2)
+                & (np.abs(d - radius_m) < band_m)
+                & facing
+                & (off_other > other_radius_m + band_m)
+            ).sum()
+        )
+
+    for c_n, a_n, r_n, l_n, c_m, a_m, r_m, mirror in _open_sides(template, detection.pose):
+        own = on_surface(c_n, a_n, r_n, l_n, c_m, a_m, r_m)
+        if own > 0 and on_surface(mirror, a_n, r_n, l_n, c_m, a_m, r_m) >= max_ratio * own:
+            return True
+    return False
 
 
 def hypothesis_surface(template, detection, spacing_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
@@ -173,7 +321,8 @@ class ActivePerception:
         template: the target's :class:`perception.templates.Template`.
         workcell: the bin and the table.
         config: the loop's settings.
-        parse_config: the parser's settings (default: its defaults).
+        parse_config: the parser's settings (default: its defaults with point minimums the
+            template's smallest part can meet, :func:`parse_config_for`).
         progress: called with one line of text per step, for a terminal or a log.
     """
 
@@ -197,7 +346,8 @@ class ActivePerception:
         self.X_cov = None if hand_eye_cov is None else np.asarray(hand_eye_cov, float)
         self.template, self.workcell = template, workcell
         self.cfg = config or ActiveConfig()
-        self.parse_config = parse_config
+        # the defaults are for thicker pipes than a thin target's short parts (see parse_config_for)
+        self.parse_config = parse_config or parse_config_for(template, min_part_seen=self.cfg.min_part_seen)
         self.progress = progress or (lambda line: None)
         self.rng = np.random.default_rng(self.cfg.seed)
         lo = workcell.box_center_base - np.array(workcell.box_inner_m) / 2 - workcell.wall_m
@@ -293,7 +443,7 @@ class ActivePerception:
         times["grid"] = self._timed("grid", t0)
 
         t0 = time.perf_counter()
-        scene = parse_scene(fused, self.parse_config)
+        scene = parse_scene(fused[self.workcell.inside(fused, self.cfg.wall_clearance_m)], self.parse_config)
         self._last_scene = scene
         times["parse"] = self._timed("parse", t0)
         t0 = time.perf_counter()
@@ -301,7 +451,11 @@ class ActivePerception:
         # below tells a T seen on one side of its junction from an elbow, and NBV aims at the rest
         match = MatchConfig(radius_tol_m=self.cfg.match_radius_tol_m)
         detections = detect(self.template, scene, match, self.cfg.seed, one_sided=True)
-        detections = [d for d in detections if self._consistent_with_free_space(d)]
+        detections = [
+            d
+            for d in detections
+            if self._consistent_with_free_space(d) and not goes_on_through(self.template, d, scene)
+        ]
         scene = scene.with_detections(detections, time.perf_counter() - t0)
         times["detect"] = self._timed("detect", t0)
         best = max(detections, key=lambda d: (d.completeness, d.score), default=None)
@@ -565,6 +719,14 @@ class ActivePerception:
         return ViewScorer(self.grid, k, pts, normals, nbv, states, self._box_inside), self._hidden_centres(
             parts, states
         )
+
+    def reachable_box_views(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(T_base_camera, q) of every candidate view around the box the arm can reach from where
+        it stands (IK, collision-free against the cell alone: nothing seen yet blocks it).
+
+        These are the views every strategy draws from; what none of them sees, no strategy can.
+        """
+        return list(self._reachable(self._candidates(None), self._q_now(), self._checker(with_unknown=False)))
 
     def _reachable(self, candidates, q_now: np.ndarray, checker):
         """(T, q) of the candidates that are new, reachable (IK) and collision-free, lazily, in order."""

@@ -31,6 +31,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--budget", type=int, default=6, help="views allowed per run, the first included")
     parser.add_argument("--strategies", nargs="+", choices=STRATEGIES, default=list(STRATEGIES))
     parser.add_argument("--goal", type=float, default=0.9, help="completeness that ends a run")
+    parser.add_argument(
+        "--min-part-visible",
+        type=float,
+        default=0.3,
+        help="keep a scene only if each T part is this much in sight from some reachable candidate view",
+    )
 
 
 class _Truth:
@@ -66,6 +72,33 @@ def _cause(r: dict) -> str:
     if best.min() < 0.3:
         return "part never in sight"
     return "seen, not detected"
+
+
+def _completable(robot, seed: int, first, scene, target_index: int, min_part_visible: float) -> tuple[bool, list]:
+    """Whether every part of the T is ``min_part_visible`` in sight from some reachable candidate view.
+
+    Returns (verdict, each part's best visible share over those views).
+    """
+    from perception.sim.occlusion import VisibilityConfig, target_visibility
+    from perception.sim.render import DepthRenderer
+    from perception.templates import template_from_model
+    from planning.active import ActiveConfig, ActivePerception
+    from tools.rig import make_rig, workcell_of
+
+    rig = make_rig(seed, q0=first.q, robot=robot)
+    camera = rig.camera(scene.meshes())
+    template = template_from_model(scene.objects[target_index].model, name="tee")
+    loop = ActivePerception(
+        rig.robot, rig.arm, camera, rig.X_true, template, workcell_of(scene), ActiveConfig(seed=seed)
+    )
+    vc, k = VisibilityConfig(), camera.intrinsics
+    renderer = DepthRenderer(scene.meshes(), k, vc.baseline_m, vc.min_range_m, vc.max_range_m)
+    views = loop.reachable_box_views()
+    if not views:
+        return False, []
+    vis = np.array([target_visibility(scene, target_index, T, k, vc, renderer=renderer).per_part for T, _ in views])
+    best = vis.max(axis=0)
+    return bool(best.min() >= min_part_visible), [round(float(v), 3) for v in best]
 
 
 def _run_one(robot, seed: int, strategy: str, budget: int, goal: float, first, hidden, template) -> dict:
@@ -108,19 +141,38 @@ def run(args: argparse.Namespace) -> dict:
     from perception.sim.scene import SceneConfig
     from perception.templates import template_from_model
     from robot import load_robot
+    from tools.errors import ToolError
     from tools.rig import free_reach
     from tools.scan import ik_reach
 
+    if not 0.0 <= args.min_part_visible <= 1.0:
+        raise ToolError(f"--min-part-visible must be a fraction in [0, 1]; got {args.min_part_visible}")
     robot = load_robot("cyton")
     first = default_first_view(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
-    runs = []
+    runs, refused = [], {}
     for k in tqdm(range(args.scenes), desc="bench active", unit="scene"):
         seed = args.seed + k
-        hidden = hidden_target_scene(seed, first.T_base_camera, HiddenTargetConfig(target_radius_m=0.012))
+
+        def accept(scene, target, seed=seed):
+            ok, best = _completable(robot, seed, first, scene, target, args.min_part_visible)
+            if not ok:
+                refused.setdefault(seed, []).append({"scene_seed": scene.seed, "best_part_visible": best})
+            return ok
+
+        hidden = hidden_target_scene(
+            seed, first.T_base_camera, HiddenTargetConfig(target_radius_m=0.012), accept=accept
+        )
         template = template_from_model(hidden.scene.objects[hidden.target_index].model, name="tee")
         for strategy in args.strategies:
             run = _run_one(robot, seed, strategy, args.budget, args.goal, first, hidden, template)
-            runs.append({**run, "visible_from_first_view": hidden.visible_fraction, "cause": _cause(run)})
+            runs.append(
+                {
+                    **run,
+                    "scene_seed": hidden.scene_seed,
+                    "visible_from_first_view": hidden.visible_fraction,
+                    "cause": _cause(run),
+                }
+            )
 
     summary = {}
     for strategy in args.strategies:
@@ -147,6 +199,13 @@ def run(args: argparse.Namespace) -> dict:
         "budget": args.budget,
         "goal": args.goal,
         "summary": summary,
+        "scene_filter": {
+            "criterion": f"every T part >= {args.min_part_visible} in sight (truth) from some reachable candidate "
+            "view around the box; refused scenes are replaced by the next scene seed",
+            "refused_scenes": sum(len(v) for v in refused.values()),
+            "bench_seeds_with_refusals": len(refused),
+            "refused": {str(k): v for k, v in refused.items()},
+        },
         "runs": runs,
     }
     if "nbv" in summary and "circle" in summary:
