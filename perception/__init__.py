@@ -13,6 +13,7 @@ from perception.parse import SceneModel, parse_scene
 from perception.parse_config import MatchConfig, ParseConfig, load_parse_config
 from perception.realsense import RealSenseCamera
 from perception.recording import FrameRecord, Recording, RecordingMeta, RecordingWriter, read_recording, read_truth
+from perception.target import goes_on_through, parse_config_for
 from perception.templates import Template, detect, template_from_mesh, template_from_model, template_from_name
 from perception.views import View, look_at, sample_view_poses, select_views
 
@@ -40,8 +41,10 @@ __all__ = [
     "detect",
     "estimate_board_pose",
     "find_corners",
+    "goes_on_through",
     "load_parse_config",
     "look_at",
+    "parse_config_for",
     "parse_scene",
     "pixel_rays",
     "project_points",

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from perception.sim.pipes import pipe
+from perception.target import facing_points, parse_config_for
 from perception.templates import template_from_model
-from planning.active import ActiveConfig, facing_points, parse_config_for
+from planning.active import ActiveConfig
 
 RADIUS_M, RUN_M = 0.012, 0.092  # the bench's T: a 1.2 cm pipe whose branch reaches 4.6 cm from the run's axis
 
@@ -115,7 +116,7 @@ def _surface_cloud(cylinders, spacing_m: float = 0.003):
 def test_a_cross_with_a_tees_radius_is_told_from_the_tee_by_its_points():
     from types import SimpleNamespace
 
-    from planning.active import goes_on_through
+    from perception.target import goes_on_through
 
     tee = _thin_tee()
     template = template_from_model(tee, name="tee")

@@ -1,0 +1,131 @@
+"""What the loop parses: only the box's inside, with settings a thin target's short parts can meet."""
+
+import numpy as np
+import pytest
+
+from perception.sim.pipes import pipe
+from perception.templates import template_from_model
+from planning.active import ActiveConfig, facing_points, parse_config_for
+
+RADIUS_M, RUN_M = 0.012, 0.092  # the bench's T: a 1.2 cm pipe whose branch reaches 4.6 cm from the run's axis
+
+
+def _thin_tee():
+    return pipe("tee", radius_m=RADIUS_M, length_m=RUN_M, branch_length_m=RUN_M / 2)
+
+
+def test_a_thin_tees_branch_gets_point_minimums_it_can_meet():
+    template = template_from_model(_thin_tee(), name="tee")
+    cfg = parse_config_for(template)
+    # the branch's camera-facing side beyond the run: half its circumference times 4.6 - 1.2 cm, in 4 mm voxels
+    expected = np.pi * RADIUS_M * (RUN_M / 2 - RADIUS_M) / 0.004**2
+    # (the template's nodes are fitted to the model's surface: a few mm shorter than its cylinders)
+    assert facing_points(template, 0.004) == pytest.approx(expected, rel=0.08)
+    assert cfg.cylinders.min_inliers <= 0.5 * expected and cfg.clusters.min_points <= 0.5 * expected
+    assert cfg.cylinders.distance_m <= 0.3 * RADIUS_M + 1e-9
+    # a thick template keeps the parser's defaults (its parts meet them)
+    thick = parse_config_for(template_from_model(pipe("tee", radius_m=0.03, length_m=0.2), name="tee"))
+    assert thick.cylinders.min_inliers == 80 and thick.clusters.min_points == 80 and thick.cylinders.distance_m == 0.005
+
+
+@pytest.mark.slow
+def test_the_loops_parse_finds_both_parts_of_a_thin_tee_in_one_view():
+    """A 1.2 cm T on the box floor, seen from 0.45 m with Blensor noise: both its cylinders are found.
+
+    From this view (65 degrees up, 45 degrees about the vertical) the parser's defaults miss
+    the branch, and the T is not found complete.
+    """
+    from perception.depth import depth_to_cloud
+    from perception.parse import parse_scene
+    from perception.sim.camera_sim import SimulatedCamera
+    from perception.sim.noise import NoiseConfig
+    from perception.sim.scene import SceneConfig, generate_scene
+    from perception.templates import detect
+    from perception.views import look_at
+
+    model = _thin_tee()
+    scene = generate_scene(SceneConfig(), seed=1, models=[model])
+    T_bo = scene.objects[0].T_base_object
+    centre = T_bo[:3, 3]
+    az, el = np.radians(45.0), np.radians(65.0)
+    T_bc = look_at(centre + 0.45 * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)]), centre)
+    camera = SimulatedCamera(scene, np.eye(4), lambda: T_bc, noise=NoiseConfig(model="blensor", sigma_px=0.1), seed=3)
+    frame = camera.capture()
+    cloud = depth_to_cloud(frame.depth, frame.intrinsics)
+    cloud = cloud[np.isfinite(cloud).all(axis=1)] @ T_bc[:3, :3].T + T_bc[:3, 3]
+    template = template_from_model(model, name="tee")
+    parsed = parse_scene(cloud, parse_config_for(template))
+    for part in model.cylinders:
+        truth = part.transformed(T_bo)
+        fits = [
+            c
+            for c in parsed.cylinders
+            if abs(c.radius_m - RADIUS_M) < 0.0015
+            and np.degrees(np.arccos(min(1.0, abs(float(c.axis @ truth.axis))))) < 10.0  # the matcher's tolerance
+            and np.linalg.norm(np.cross(c.center - truth.center, truth.axis)) < 0.004
+        ]
+        assert fits, f"no cylinder on the T's part of length {truth.length_m:.3f} m"
+    best = detect(template, parsed, seed=0)[0]
+    assert best.completeness >= 0.9 and np.linalg.norm(best.pose[:3, 3] - centre) < 0.01
+    with_defaults = detect(template, parse_scene(cloud), seed=0)
+    assert not any(d.completeness >= 0.9 for d in with_defaults)
+
+
+def test_the_parse_sees_the_box_inside_its_walls_only():
+    from perception.sim.scene import SceneConfig, generate_scene
+    from tools.rig import workcell_of
+
+    scene = generate_scene(SceneConfig(n_objects=0))
+    workcell = workcell_of(scene)
+    T = workcell.T_base_box
+    hx, hy, h = np.array(workcell.box_inner_m) / 2 * [1, 1, 2]
+    rng = np.random.default_rng(0)
+    # local box frame: inside (clear of the walls), on the inner walls, beyond them (the table)
+    inside = rng.uniform([-hx + 0.01, -hy + 0.01, 0.0], [hx - 0.01, hy - 0.01, h], (500, 3))
+    wall = np.column_stack([np.full(200, hx - 0.002), rng.uniform(-hy, hy, 200), rng.uniform(0, h, 200)])
+    table = np.column_stack([rng.uniform(hx + 0.02, hx + 0.2, 200), rng.uniform(-hy, hy, 200), np.full(200, -0.01)])
+    local = np.vstack([inside, wall, -wall, table])
+    mask = workcell.inside(local @ T[:3, :3].T + T[:3, 3], ActiveConfig().wall_clearance_m)
+    assert mask[:500].all() and not mask[500:].any()
+
+
+def _surface_cloud(cylinders, spacing_m: float = 0.003):
+    """The upper half (what a camera above sees) of some cylinders: a parsed scene's points and normals."""
+    from types import SimpleNamespace
+
+    from planning.nbv import cylinder_surface
+
+    pts, normals = [], []
+    for c in cylinders:
+        p, n = cylinder_surface(c.center, c.axis, c.radius_m, c.length_m, spacing_m)
+        inside = np.zeros(len(p), bool)
+        for other in cylinders:  # a surface sample inside another part is no surface
+            if other is not c:
+                rel = p - other.center
+                u = rel @ other.axis
+                d = np.linalg.norm(rel - u[:, None] * other.axis, axis=1)
+                inside |= (d < other.radius_m - 1e-4) & (np.abs(u) < other.length_m / 2)
+        up = (n[:, 2] > 0) & ~inside
+        pts.append(p[up])
+        normals.append(n[up])
+    pts, normals = np.vstack(pts), np.vstack(normals)
+    return SimpleNamespace(points=pts, normals=normals, point_plane=np.full(len(pts), -1))
+
+
+def test_a_cross_with_a_tees_radius_is_told_from_the_tee_by_its_points():
+    from types import SimpleNamespace
+
+    from planning.active import goes_on_through
+
+    tee = _thin_tee()
+    template = template_from_model(tee, name="tee")
+    at_origin = SimpleNamespace(pose=np.eye(4))  # the template's frame is the model's
+    assert not goes_on_through(template, at_origin, _surface_cloud(tee.cylinders))
+    cross = pipe("cross", radius_m=RADIUS_M, length_m=RUN_M)
+    assert goes_on_through(template, at_origin, _surface_cloud(cross.cylinders))
+    # a pipe of the T's radius lying along the run right beside it, where a cross's fourth arm
+    # would start: a T still (its surface is not the arm's)
+    from perception.sim.pipes import Cylinder
+
+    beside = Cylinder(RADIUS_M, RUN_M, np.array([0.0, -0.05, 0.0]), np.array([1.0, 0.0, 0.0]))
+    assert not goes_on_through(template, at_origin, _surface_cloud((*tee.cylinders, beside)))
