@@ -257,6 +257,11 @@ class ActivePerception:
 
     # -- the loop -------------------------------------------------------------------------------
 
+    @property
+    def views(self) -> tuple[ViewRecord, ...]:
+        """The views taken so far (what a report keeps when the loop stops on an error)."""
+        return tuple(self._views)
+
     def run(self, pick: bool = True) -> ActiveResult:
         """Look until the target is complete or the budget is spent, then (optionally) pick it."""
         score: ViewScore | None = None

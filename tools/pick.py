@@ -80,11 +80,16 @@ def run(args: argparse.Namespace) -> int:
             progress=progress,
             hand_eye_cov=cal.cov,
         )
-        result = loop.run(pick=not args.look_only)
+        try:
+            result = loop.run(pick=not args.look_only)
+        except BaseException as e:  # the views taken are kept: a report of how far it got
+            report = {"error": f"{type(e).__name__}: {e}", "views": _views_json(loop.views)}
+            (args.out / "report.json").write_text(json.dumps(report, indent=2))
+            raise
     report = {
         "stop_reason": result.stop_reason,
         "completeness": result.completeness,
-        "views": [{"q": v.q.tolist(), "T_base_camera": v.T_base_camera.tolist()} for v in result.views],
+        "views": _views_json(result.views),
         "detection_pose_base": None if result.detection is None else np.asarray(result.detection.pose).tolist(),
         "T_flange_camera": result.T_flange_camera.tolist(),
         "grasp_planned": result.grasp is not None,
@@ -94,3 +99,7 @@ def run(args: argparse.Namespace) -> int:
     (args.out / "report.json").write_text(json.dumps(report, indent=2))
     progress(f"report: {args.out / 'report.json'}")
     return 0 if result.detection is not None and (args.look_only or result.grasp is not None) else 1
+
+
+def _views_json(views) -> list[dict]:
+    return [{"q": v.q.tolist(), "T_base_camera": v.T_base_camera.tolist()} for v in views]
