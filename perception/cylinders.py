@@ -20,9 +20,12 @@ from perception._kernels import dot3, gram
 __all__ = [
     "CylinderFit",
     "arc_coverage_deg",
+    "arc_supported",
     "cylinder_hypotheses",
     "extract_cylinders",
     "merge_collinear",
+    "narrow_arc_factor",
+    "narrow_duplicates",
     "perpendicular_basis",
     "point_line_distance",
     "refine_cylinder",
@@ -195,6 +198,98 @@ def arc_coverage_deg(
     edges = np.diff(np.r_[0, c, 0])
     runs = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
     return float(runs.max() * bin_deg)
+
+
+def narrow_arc_factor(arc_deg: float, min_arc_deg: float, narrow_arc_deg: float | None) -> float:
+    """How many times the inlier minimum a cylinder covering ``arc_deg`` of its circle needs.
+
+    1 from ``min_arc_deg`` up; below it, down to ``narrow_arc_deg`` (None: no narrower arc is
+    accepted), ``(min_arc_deg / arc_deg) ** 4``; infinite below. What tells a strip of a circle
+    from a plane or a larger cylinder is its sagitta, ``r (1 - cos(arc / 2))``, about
+    ``r arc^2 / 8``: it shrinks with the square of the arc, and the noise on its estimate with the
+    square root of the points, so keeping the same confidence takes ``arc^-4`` as many points.
+    """
+    if arc_deg >= min_arc_deg:
+        return 1.0
+    if narrow_arc_deg is None or arc_deg < narrow_arc_deg or arc_deg <= 0:
+        return float("inf")
+    return (min_arc_deg / arc_deg) ** 4
+
+
+_FLAT_F = 10.0  # see _narrow_arc_fits
+_NARROW_MIN_LENGTH_RADII = 1.2  # see _narrow_arc_fits
+
+
+def _narrow_arc_fits(points: np.ndarray, center: np.ndarray, axis: np.ndarray, band_m: float) -> bool:
+    """Whether a cylinder covering a narrow arc explains its inliers, and better than a plane.
+
+    Three ways a wrong model covers a narrow arc within its inlier band. A large cylinder laid on
+    a strip of a noisy flat surface (a table's border): the residual sums of squares of the two
+    models (5 and 3 parameters) must differ by an F statistic of ``_FLAT_F`` (odds below 1e-4 on
+    a plane). A cylinder about an elbow's bend axis, on the outer wall of its bend: that strip is
+    as long as the pipe's diameter and its radius is the bend's (more than the pipe's diameter),
+    so the inliers must extend over ``_NARROW_MIN_LENGTH_RADII`` radii along the axis (measured
+    on noise-free bench scenes: 0.87-1.0 radii on bends, 1.3 and 5.2 on two occluded pipes). A
+    model across two surfaces: the RMS about the cylinder must be within half the band (the band
+    is 2.5 noise deviations: a surface the model matches has an RMS near one).
+    """
+    n = len(points)
+    if n <= 6:
+        return False
+    v = points - center
+    t = v @ axis
+    d = np.sqrt(np.maximum(np.einsum("ij,ij->i", v, v) - t * t, 0.0))
+    if np.ptp(t) < _NARROW_MIN_LENGTH_RADII * np.median(d):
+        return False
+    rss_cyl = float(np.sum((d - np.median(d)) ** 2))  # the radius re-estimated on these points
+    if rss_cyl > n * (0.5 * band_m) ** 2:
+        return False
+    q = points - points.mean(axis=0)
+    rss_plane = float(np.linalg.eigvalsh(q.T @ q)[0])
+    return (rss_plane - rss_cyl) / 2.0 >= _FLAT_F * rss_cyl / (n - 5)
+
+
+def arc_supported(
+    points: np.ndarray,
+    center: np.ndarray,
+    axis: np.ndarray,
+    arc_deg: float,
+    min_inliers: float,
+    min_arc_deg: float,
+    narrow_arc_deg: float | None,
+    band_m: float,
+) -> bool:
+    """Whether a cylinder's inliers ``points`` are evidence enough for it, given the arc they cover.
+
+    From ``min_arc_deg`` up, ``min_inliers`` of them; narrower arcs (down to ``narrow_arc_deg``)
+    need :func:`narrow_arc_factor` times as many, and must fit the cylinder well, and
+    significantly better than a plane (:func:`_narrow_arc_fits`; ``band_m`` is the inlier band).
+    """
+    if len(points) < min_inliers * narrow_arc_factor(arc_deg, min_arc_deg, narrow_arc_deg):
+        return False
+    return arc_deg >= min_arc_deg or _narrow_arc_fits(points, center, axis, band_m)
+
+
+def narrow_duplicates(fits: list[CylinderFit], points: np.ndarray, min_arc_deg: float, band_m: float) -> list[int]:
+    """Indices of the fits narrower than ``min_arc_deg`` whose surface is a wider fit's.
+
+    A narrow strip's radius is its least determined parameter, so the piece of a found pipe
+    beyond an occluder, seen along a narrow strip, comes out with a radius off by more than the
+    merge tolerance (measured at 0.16 px: +5.4 mm, 6 mm off the axis) and stays beside it: when
+    half its inliers or more lie within ``band_m`` of a wider fit's surface (its whole axis
+    line), it is that one's.
+    """
+    wide = [g for g in fits if g.arc_deg >= min_arc_deg]
+    out = []
+    for k, f in enumerate(fits):  # narrow fits are few
+        if f.arc_deg >= min_arc_deg:
+            continue
+        p = points[f.inliers]
+        for g in wide:
+            if np.mean(np.abs(point_line_distance(p, g.center, g.axis) - g.radius_m) < band_m) >= 0.5:
+                out.append(k)
+                break
+    return out
 
 
 _OFF_SURFACE_BANDS = 0.4  # see _consistent_extent
@@ -489,6 +584,7 @@ def extract_cylinders(
     low_noise: bool = False,
     trim_slice_m: float = 0.01,
     refit_shared: bool = True,
+    narrow_arc_deg: float | None = None,
 ) -> list[CylinderFit]:
     """Take cylinders out of one cluster, best first, until none is good enough.
 
@@ -499,6 +595,7 @@ def extract_cylinders(
         normal_angle_deg: inlier normals within this angle of the radial direction.
         min_inliers: a cylinder needs at least this many points.
         min_arc_deg: ... and must cover at least this much of its circle.
+        narrow_arc_deg: ... or down to this much with more inliers (:func:`narrow_arc_factor`).
         max_cylinders: at most this many per cluster.
         batches, batch_size: RANSAC draws ``batches`` x ``batch_size`` hypotheses per cylinder.
         sample_size: hypotheses are scored on at most this many points.
@@ -584,8 +681,7 @@ def extract_cylinders(
             idx, center, length, lo, hi = fin
         arc = arc_coverage_deg(points[idx], center, a, _ARC_GAP_SPACINGS * point_spacing_m)
         ok = (
-            len(idx) >= min_inliers
-            and arc >= min_arc_deg
+            arc_supported(points[idx], center, a, arc, min_inliers, min_arc_deg, narrow_arc_deg, distance_m)
             and radius_min_m <= r <= radius_max_m
             and length >= min_length_m
         )

@@ -14,7 +14,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from perception.clusters import euclidean_clusters
-from perception.cylinders import extract_cylinders, merge_collinear, refit_at_junctions
+from perception.cylinders import (
+    arc_supported,
+    extract_cylinders,
+    merge_collinear,
+    narrow_duplicates,
+    refit_at_junctions,
+)
 from perception.errors import CloudError
 from perception.filters import as_points, estimate_noise, estimate_normals, voxel_downsample
 from perception.graph import CylinderGraph, Node, build_graph
@@ -337,6 +343,7 @@ def parse_scene(
             normal_angle_deg=yc.normal_angle_deg,
             min_inliers=yc.min_inliers,
             min_arc_deg=yc.min_arc_deg,
+            narrow_arc_deg=yc.narrow_arc_deg,
             max_cylinders=yc.max_cylinders,
             batches=yc.batches,
             batch_size=yc.batch_size,
@@ -373,8 +380,20 @@ def parse_scene(
     # scenes at 0.16-0.3 px: false cylinders had 86-250 inliers, true ones 245 or more). Checked
     # once the pieces of a pipe are merged, so that they count together.
     min_inliers = yc.min_inliers * distance / yc.distance_m
-    strong = [k for k, f in enumerate(merged) if len(f.inliers) >= min_inliers]
+    strong = [
+        k
+        for k, f in enumerate(merged)
+        if arc_supported(
+            vox[f.inliers], f.center, f.axis, f.arc_deg, min_inliers, yc.min_arc_deg, yc.narrow_arc_deg, distance
+        )
+    ]
     merged, groups = [merged[k] for k in strong], [groups[k] for k in strong]
+    # a narrow strip's radius is too loose to merge it with the pipe it is a piece of: it goes
+    dup = set(narrow_duplicates(merged, vox, yc.min_arc_deg, distance))
+    merged, groups = (
+        [f for k, f in enumerate(merged) if k not in dup],
+        [g for k, g in enumerate(groups) if k not in dup],
+    )
     # clusters joined by a merged cylinder are one object, and so are clusters whose cylinders
     # meet at a junction (the normal-angle condition cuts a T or an elbow where its parts meet)
     cluster_groups = [[fit_cluster[g] for g in grp] for grp in groups]

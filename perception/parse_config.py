@@ -118,6 +118,13 @@ class CylinderConfig(_Stage):
     """Shorter pieces are not kept (0 = any length)."""
     min_arc_deg: float = Field(90.0, ge=0, le=360)
     """Inliers must cover at least this much of the circle (a flat patch covers little)."""
+    narrow_arc_deg: float | None = Field(60.0, gt=0, le=360)
+    """... or down to this much with ``(min_arc_deg / arc) ** 4`` times the inliers, an extent
+    along the axis over 1.2 radii, an RMS within half the inlier band and a fit significantly
+    better than a plane's: an occluded pipe's visible strip (measured at 0.19 px: two pipes seen
+    along 70-80 degrees found, false cylinders unchanged; without the plane test table borders,
+    without the extent elbows' bends came back; see :func:`perception.cylinders.arc_supported`;
+    None, or ``min_arc_deg`` or more = no narrower arc)."""
     max_cylinders: int = Field(6, ge=1)
     """Per cluster."""
     batches: int = Field(2, ge=1)
