@@ -94,7 +94,7 @@ class SceneModel:
         normals: (M, 3) their unit normals.
         point_plane, point_object, point_cylinder: (M,) index of the plane / object / cylinder
             of each voxel point (-1 = none).
-        voxel_of_input: (N,) voxel of each input point (-1 for non-finite input points).
+        voxel_of_input: (N,) voxel of each input point (-1 for non-finite input points and those out of range).
         planes, cylinders, objects, detections: the findings.
         noise_sigma_m: depth noise measured on the cloud (spread across local planes).
         timings_s: seconds per stage and ``total``.
@@ -193,7 +193,8 @@ def parse_scene(
     """Parse a cloud into planes, objects, cylinders and cylinder graphs.
 
     Args:
-        points: (N, 3) cloud in any frame, metres; non-finite rows are ignored.
+        points: (N, 3) cloud in any frame, metres; non-finite rows are ignored, and with a viewpoint
+            those beyond ``config.voxel.max_range_m`` of it.
         config: every stage's parameters (defaults: :class:`ParseConfig`).
         viewpoint: the sensor position, (3,), or one per point, (N, 3) for a fused multi-view
             cloud. With it normals face the sensor and cylinder fits use the viewing rays
@@ -213,13 +214,16 @@ def parse_scene(
     raw = np.asarray(points, dtype=np.float64)
     if raw.ndim != 2 or raw.shape[1] != 3:
         raise CloudError(f"points must be an (N, 3) array, got shape {raw.shape}")
-    finite = np.isfinite(raw).all(axis=1)
-    pts = as_points(raw)
+    used = np.isfinite(raw).all(axis=1)  # the input points the stages work on
     vp = None if viewpoint is None else np.asarray(viewpoint, float)
+    if vp is not None and vp.ndim == 2 and vp.shape != raw.shape:
+        raise CloudError(f"per-point viewpoint must be {raw.shape} like the points; got {vp.shape}")
+    if vp is not None and cfg.voxel.max_range_m is not None:
+        origin = vp[used] if vp.ndim == 2 else vp
+        used[used] = np.linalg.norm(raw[used] - origin, axis=1) <= cfg.voxel.max_range_m
+    pts = as_points(raw[used])
     if vp is not None and vp.ndim == 2:
-        if vp.shape != raw.shape:
-            raise CloudError(f"per-point viewpoint must be {raw.shape} like the points; got {vp.shape}")
-        vp = vp[finite]
+        vp = vp[used]
 
     t = time.perf_counter()
     vox, inverse = voxel_downsample(pts, cfg.voxel.voxel_m)
@@ -230,7 +234,7 @@ def parse_scene(
         rays = np.column_stack([np.bincount(inverse, weights=rays_in[:, k], minlength=len(vox)) for k in range(3)])
         rays /= np.maximum(np.linalg.norm(rays, axis=1), 1e-12)[:, None]
     voxel_of_input = np.full(len(raw), -1, np.int64)
-    voxel_of_input[finite] = inverse
+    voxel_of_input[used] = inverse
     timings["voxel"] = time.perf_counter() - t
 
     t = time.perf_counter()

@@ -31,6 +31,12 @@ class VoxelConfig(_Stage):
 
     voxel_m: float = Field(0.004, gt=0, le=0.1)
     """Cube edge: ~2 pixels at 1 m on a 640x480 Kinect; small against a 1.5 cm radius."""
+    max_range_m: float | None = Field(1.5, gt=0)
+    """Points farther than this from the sensor are left out, when the viewpoint is known (None:
+    none are). The working range of a camera on the arm's wrist looking into a bin (the arm
+    reaches 0.58 m; the next-best-view search uses the same 1.5 m): what lies beyond is not to be
+    picked, and its depth noise, growing with the square of the range, is several times the
+    bin's (PCL's cylinder-segmentation pipeline cuts its clouds at 1.5 m too)."""
 
 
 class NormalsConfig(_Stage):

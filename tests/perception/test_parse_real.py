@@ -37,6 +37,8 @@ def test_mug_table_plane_and_upright_mug_cylinder(mug_scene):
         and abs(abs(table.distance(c.center[None])[0]) - c.length_m / 2) < 0.03
     ]
     assert len(standing) == 1
+    # and nothing else: what lies beyond the working range (objects 2 m away) is left out
+    assert len(mug_scene.cylinders) == 1
     mug = standing[0]
     assert _angle_deg(mug.axis, table.normal) < 2.0
     # The mug's outer wall is at ~41.5 mm and its inner wall, seen through the opening, at ~35 mm

@@ -42,6 +42,18 @@ def test_table_and_both_pipes_are_found(table_scene):
     assert set(sm.timings_s) >= {"voxel", "planes", "normals", "clusters", "cylinders", "graph", "total"}
 
 
+def test_points_beyond_the_working_range_are_left_out(table_scene):
+    pts, _ = table_scene
+    rng = np.random.default_rng(1)
+    far_pipe, _ = view_cylinder([0.0, 0.0, 2.2], [1.0, 0.0, 0.0], 0.03, 0.3, 0.001, rng)  # 2.2 m away
+    cloud = np.vstack([pts, far_pipe])
+    sm = parse_scene(cloud, viewpoint=np.zeros(3))
+    assert len(sm.cylinders) == 2 and np.all(sm.voxel_of_input[len(pts) :] == -1)
+    kept = parse_scene(cloud, ParseConfig(voxel={"max_range_m": None}), viewpoint=np.zeros(3))
+    assert len(kept.cylinders) == 3  # the far pipe too, when asked (0.03 m within 1 mm)
+    assert min(abs(c.radius_m - 0.03) for c in kept.cylinders) < 0.001
+
+
 def test_json_has_exactly_the_documented_schema(table_scene):
     pts, _ = table_scene
     doc = json.loads(json.dumps(parse_scene(pts, viewpoint=np.zeros(3)).to_json()))
