@@ -23,12 +23,14 @@ import math
 
 import numpy as np
 
+from tools.argtypes import positive
+
 STRATEGIES = ("nbv", "random", "circle")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scenes", type=int, default=30, help="scenes (seeds 0..N-1)")
-    parser.add_argument("--budget", type=int, default=6, help="views allowed per run, the first included")
+    parser.add_argument("--scenes", type=positive, default=30, help="scenes (seeds 0..N-1)")
+    parser.add_argument("--budget", type=positive, default=6, help="views allowed per run, the first included")
     parser.add_argument("--strategies", nargs="+", choices=STRATEGIES, default=list(STRATEGIES))
     parser.add_argument("--goal", type=float, default=0.9, help="completeness that ends a run")
     parser.add_argument(

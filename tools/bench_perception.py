@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tools.argtypes import non_negative, positive
+
 LEVELS_PX = (0.0, 0.1, 0.16, 0.19, 0.3)
 TEE = {"radius_m": 0.025, "length_m": 0.22, "branch_length_m": 0.11}
 # the T model (run along x, branch along +y) is unchanged by a half turn about its branch's axis
@@ -28,19 +30,19 @@ TEE_SYMMETRY = np.diag([-1.0, 1.0, -1.0, 1.0])
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scenes", type=int, default=20, help="scenes per noise level")
+    parser.add_argument("--scenes", type=positive, default=20, help="scenes per noise level")
     parser.add_argument(
         "--levels", type=float, nargs="+", default=list(LEVELS_PX), help="Blensor disparity noise sigmas, pixels"
     )
-    parser.add_argument("--objects", type=int, default=3, help="random pipes besides the T")
-    parser.add_argument("--min-visible", type=int, default=300, help="points that make a true cylinder visible")
+    parser.add_argument("--objects", type=non_negative, default=3, help="random pipes besides the T")
+    parser.add_argument("--min-visible", type=positive, default=300, help="points that make a true cylinder visible")
     parser.add_argument(
         "--data",
         type=Path,
         default=None,
         help="real data folder (default $ACTIVEPICK_DATA or ../shared/data beside the repo)",
     )
-    parser.add_argument("--repeats", type=int, default=3, help="timing repeats (median reported)")
+    parser.add_argument("--repeats", type=positive, default=3, help="timing repeats (median reported)")
 
 
 def _data_dir(arg: Path | None) -> Path:

@@ -17,14 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.errors import ToolError
+from tools.argtypes import positive
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/demo"), help="folder for report.json and pictures")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random choice")
     parser.add_argument("--strategy", choices=("nbv", "random", "circle"), default="nbv", help="how to choose views")
-    parser.add_argument("--max-views", type=int, default=4, help="view budget, the first view included")
+    parser.add_argument("--max-views", type=positive, default=4, help="view budget, the first view included")
     parser.add_argument(
         "--calibration",
         type=Path,
@@ -80,8 +80,6 @@ def run(args: argparse.Namespace) -> int:
     )
     from tools.scan import ik_reach
 
-    if args.max_views < 1:
-        raise ToolError(f"--max-views must be >= 1, got {args.max_views}")
     if args.calibration is not None and not args.calibration.is_file():
         raise FileNotFoundError(f"calibration file not found: {args.calibration}")
     t_start = time.perf_counter()
