@@ -25,7 +25,7 @@ def limits_within_offsets(robot: RobotModel, joint_offset_rad: np.ndarray) -> Ro
     """
     d = robot.check_q(joint_offset_rad, "joint_offset_rad")
     lower, upper = robot.lower + np.maximum(-d, 0), robot.upper - np.maximum(d, 0)
-    return robot.with_limits(lower, upper, name=robot.name)
+    return robot.with_limits(lower, upper)
 
 
 class OffsetCorrectedArm:

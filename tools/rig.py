@@ -225,7 +225,10 @@ def load_calibration(path: Path, source: str = "file") -> Calibration:
             raise ToolError(f"calibration {path}: cov must be a symmetric 6x6 matrix, got shape {cov.shape}")
     offsets = d.get("joint_offsets_deg")
     if offsets is not None:
-        offsets = np.radians(np.asarray(offsets, float))
+        try:
+            offsets = np.radians(np.asarray(offsets, float))
+        except (TypeError, ValueError):
+            offsets = np.full(1, np.nan)  # refused just below, with the value named
         if offsets.ndim != 1 or not np.all(np.isfinite(offsets)):
             raise ToolError(
                 f"calibration {path}: joint_offsets_deg must be a list of finite numbers, got {d['joint_offsets_deg']}"
