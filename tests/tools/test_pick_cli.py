@@ -59,3 +59,33 @@ def test_no_camera_stops_the_pick_before_the_arm_is_touched(tmp_path, capsys, cy
     argv = ["pick", "--port", "/dev/does-not-exist", "--calibration", str(cal), "--cell", str(EXAMPLE)]
     assert main([*argv, "--out", str(tmp_path / "out")]) == 1
     assert "RealSense camera is not connected" in capsys.readouterr().err
+
+
+def test_a_loop_stopped_by_an_error_still_reports_its_views(tmp_path, monkeypatch, cyton):
+    """The real rig's pick with the hardware replaced by the simulated rig: a failure after one view."""
+    from contextlib import nullcontext
+
+    import perception.realsense
+    import planning.active
+    import robot.dynamixel
+    from perception.sim.scene import generate_scene
+    from tools.rig import make_rig
+
+    rig = make_rig(0)
+    camera = rig.camera(generate_scene(seed=0).meshes())
+    monkeypatch.setattr(perception.realsense, "RealSenseCamera", lambda serial=None: nullcontext(camera))
+    monkeypatch.setattr(robot.dynamixel, "DynamixelArm", lambda *a, **k: nullcontext(rig.arm))
+
+    def one_view_then_a_stall(self, pick=True):
+        self._look(None)
+        raise RuntimeError("servo 3 stalled")
+
+    monkeypatch.setattr(planning.active.ActivePerception, "run", one_view_then_a_stall)
+    cal = tmp_path / "cal.json"
+    cal.write_text(json.dumps({"T_flange_camera": rig.X_nominal.tolist()}))
+    argv = ["pick", "--port", "/dev/null", "--calibration", str(cal), "--cell", str(EXAMPLE)]
+    with pytest.raises(RuntimeError, match="stalled"):  # not a user's error: it is raised, not printed
+        main([*argv, "--out", str(tmp_path / "out")])
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["error"] == "RuntimeError: servo 3 stalled" and len(report["views"]) == 1
+    np.testing.assert_allclose(report["views"][0]["q"], rig.arm.read_q(), atol=0.01)
