@@ -50,3 +50,15 @@ def test_disjoint_scans_fail_the_overlap_check() -> None:
     scans = ScanSet([a, b], IcpConfig())
     with pytest.raises(RegistrationError, match="overlap"):
         scans.register(0, 1, np.eye(4))
+
+
+def test_generalized_icp_overlap_is_a_share_of_the_cloud_it_registered() -> None:
+    rng = np.random.default_rng(0)
+    target = corner_scene(rng)
+    T_target_source = exp_se3(np.r_[0.05, -0.03, 0.02, 0.02, 0.01, -0.015])
+    source = corner_scene(np.random.default_rng(1)) @ inv(T_target_source)[:3, :3].T + inv(T_target_source)[:3, 3]
+    scans = ScanSet([source, target], IcpConfig(sensor_sigma_m=0.001, refine="generalized"))
+    r = scans.register(0, 1, T_target_source)
+    # the same surfaces, fully overlapping: a share near 1, never above (it was divided by a sparser cloud)
+    assert 0.8 < r.overlap <= 1.0
+    assert pose_error(r.T_target_source, T_target_source)[0] < 1e-3
