@@ -1,4 +1,4 @@
-"""Counts on the command line are checked where they are parsed, with the option named."""
+"""The command line: counts checked where they are parsed, with the option named; defaults the library's."""
 
 import pytest
 
@@ -17,3 +17,15 @@ def test_a_bad_count_is_refused_before_any_work(argv, named, capsys):
     with pytest.raises(SystemExit) as e:
         main(argv)
     assert e.value.code == 2 and named in capsys.readouterr().err
+
+
+def test_calibrate_uses_the_librarys_corner_noise_unless_told():
+    from estimation.config import NoiseConfig
+    from tools.calibrate import build_config
+    from tools.cli import build_parser
+
+    parse = build_parser().parse_args
+    default = build_config(parse(["calibrate", "rec", "--json", "out.json"]))
+    assert default.graph.noise.corner_sigma_px == NoiseConfig().corner_sigma_px  # one default, the library's
+    told = build_config(parse(["calibrate", "rec", "--json", "out.json", "--corner-sigma-px", "0.3"]))
+    assert told.graph.noise.corner_sigma_px == 0.3
