@@ -377,19 +377,20 @@ class ActivePerception:
         from estimation.errors import EstimationError
         from estimation.kinematics import flange_poses
 
-        T_flange, cov = flange_poses(self.robot, np.array(self._q), self.cfg.sigma_q_rad)
         if self.cfg.align and not self._alignment_failed:
             if self._alignment is None:
                 k = self.camera.intrinsics
                 self._alignment = IncrementalAlignment(
                     self.X, hand_eye_cov=self.X_cov, intrinsics=(k.fx, k.fy, k.cx, k.cy, k.width, k.height)
                 )
-            try:
-                est = self._alignment.add_view(self._clouds_camera[-1], T_flange[-1], cov[-1])
+            try:  # only the new view: the earlier ones are in the graph
+                T_flange, cov = flange_poses(self.robot, self._q[-1], self.cfg.sigma_q_rad)
+                est = self._alignment.add_view(self._clouds_camera[-1], T_flange[0], cov[0])
                 return est.T_base_camera, self._alignment.fused(), est.T_flange_camera
             except EstimationError as e:  # keep the FK poses: a view is never lost to a failed edge
                 self.progress(f"alignment failed ({e}); forward kinematics from here on")
                 self._alignment_failed = True
+        T_flange, _ = flange_poses(self.robot, np.array(self._q), self.cfg.sigma_q_rad)
         T = tuple(Tf @ self.X for Tf in T_flange)
         return T, fuse(self._clouds_camera, T, 0.002), self.X
 

@@ -238,11 +238,6 @@ class ViewScorer:
             centres = centres[pick]
         self._unknown = centres
 
-    @property
-    def unknown_samples(self) -> np.ndarray:
-        """The hypothesis samples still unknown (M, 3): where the hidden rest may be."""
-        return self._pts
-
     def _chance_seen(self, targets: np.ndarray, eye: np.ndarray, margin_voxels: float) -> np.ndarray:
         """Chance (N,) that a camera at ``eye`` sees each target: 0 behind an occupied voxel."""
         if self.may_hide is None:
