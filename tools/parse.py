@@ -40,9 +40,7 @@ def _calibration(rec, robot) -> tuple[np.ndarray, np.ndarray | None]:
 
     calib = rec.root / "calibration.json"
     if calib.is_file():
-        cal = load_calibration(calib)
-        if cal.joint_offset_rad is not None and cal.joint_offset_rad.shape != (robot.nq,):
-            raise ToolError(f"{calib}: joint_offsets_deg holds {cal.joint_offset_rad.size} values, {robot.nq} joints")
+        cal = load_calibration(calib).check_joints(robot)
         return cal.T_flange_camera, cal.joint_offset_rad
     if rec.meta.T_flange_camera_nominal is not None:
         return np.asarray(rec.meta.T_flange_camera_nominal, dtype=np.float64), None

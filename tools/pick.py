@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from tools.argtypes import positive
-from tools.errors import ToolError
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -52,11 +51,7 @@ def run(args: argparse.Namespace) -> int:
     workcell = load_cell(args.cell)
     template = template_from_name(args.template)
     robot = load_robot("cyton")
-    if cal.joint_offset_rad is not None and cal.joint_offset_rad.shape != (robot.nq,):
-        raise ToolError(
-            f"calibration {args.calibration}: joint_offsets_deg holds {cal.joint_offset_rad.size} values, "
-            f"the {robot.name} has {robot.nq} joints"
-        )
+    cal.check_joints(robot)
     arm_config = DynamixelConfig.from_yaml(args.arm_config)
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()

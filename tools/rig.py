@@ -177,6 +177,17 @@ class Calibration:
     summary: dict
     joint_offset_rad: np.ndarray | None = None
 
+    def check_joints(self, robot) -> Calibration:
+        """This calibration, or a ToolError when its joint offsets are not one per joint of ``robot``."""
+        from tools.errors import ToolError
+
+        if self.joint_offset_rad is not None and self.joint_offset_rad.shape != (robot.nq,):
+            raise ToolError(
+                f"calibration {self.path}: joint_offsets_deg holds {self.joint_offset_rad.size} values, "
+                f"the {robot.name} has {robot.nq} joints"
+            )
+        return self
+
     def corrected(self, arm, robot):
         """``arm`` and ``robot`` as the loop should use them: through the calibrated offsets if any.
 

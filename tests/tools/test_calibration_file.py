@@ -81,3 +81,10 @@ def test_the_rig_is_calibrated_once_then_read_from_the_cache(tmp_path, monkeypat
     # another rig (another seed: another true hand-eye) is not served this one's calibration
     with pytest.raises(AssertionError, match="calibrated again"):
         rig_calibration(make_rig(5), tmp_path / "rec3", tmp_path / "cache", views=6, seed=4)
+
+
+def test_joint_offsets_for_another_arm_are_refused(tmp_path, cyton):
+    path = tmp_path / "cal.json"
+    path.write_text(json.dumps({"T_flange_camera": np.eye(4).tolist(), "joint_offsets_deg": [0.1] * 6}))
+    with pytest.raises(ToolError, match="holds 6 values, the cyton has 7 joints"):
+        load_calibration(path).check_joints(cyton)
