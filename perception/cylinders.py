@@ -236,9 +236,8 @@ def _narrow_arc_fits(points: np.ndarray, center: np.ndarray, axis: np.ndarray, b
     n = len(points)
     if n <= 6:
         return False
-    v = points - center
-    t = v @ axis
-    d = np.sqrt(np.maximum(np.einsum("ij,ij->i", v, v) - t * t, 0.0))
+    t = (points - center) @ axis
+    d = point_line_distance(points, center, axis)
     if np.ptp(t) < _NARROW_MIN_LENGTH_RADII * np.median(d):
         return False
     rss_cyl = float(np.sum((d - np.median(d)) ** 2))  # the radius re-estimated on these points
@@ -303,9 +302,7 @@ _REFIT_ITERATIONS = 4
 
 
 def _radial_residuals(points, c, a, r):
-    v = points - c
-    t = v @ a
-    return np.sqrt(np.maximum(np.einsum("ij,ij->i", v, v) - t * t, 0.0)) - r
+    return point_line_distance(points, c, a) - r
 
 
 def _ray_residuals(points, rays, c, a, r):
@@ -909,9 +906,8 @@ def refit_at_junctions(
             # short of the bend still closes it
             lo = min(-0.5 * g.length_m, tj - g.radius_m) - band_m
             hi = max(0.5 * g.length_m, tj + g.radius_m) + band_m
-            v = p - g.center
-            t = v @ g.axis
-            d = np.sqrt(np.maximum(np.einsum("ij,ij->i", v, v) - t * t, 0.0))
+            t = (p - g.center) @ g.axis
+            d = point_line_distance(p, g.center, g.axis)
             inside |= (d < g.radius_m + band_m) & (t >= lo) & (t <= hi)
         keep = f.inliers[~inside]
         if len(keep) < min_inliers or not inside.any():
