@@ -264,8 +264,24 @@ class ScanSet:
         Ad = adjoint(T)
         info = Ad.T @ info_left @ Ad
         return PairRegistration(
-            T, 0.5 * (info + info.T), float(overlap), rmse, float(np.linalg.norm(T1[:3, 3] - T0[:3, 3]))
+            _repeatable(T),
+            _repeatable(0.5 * (info + info.T)),
+            float(overlap),
+            rmse,
+            float(np.linalg.norm(T1[:3, 3] - T0[:3, 3])),
         )
+
+
+def _repeatable(a: np.ndarray, bits: int = 32) -> np.ndarray:
+    """``a`` with every mantissa rounded to ``bits`` bits (2e-10 relative).
+
+    KISS-ICP's and Open3D's parallel reductions add in a varying order, so the same registration
+    differs from run to run in its last bits (1e-16 measured); the thresholds downstream (RANSAC,
+    IK, a planner's checks) turn that into different runs. Rounding far above that, and far below
+    any accuracy that matters, makes runs repeat.
+    """
+    m, e = np.frexp(np.asarray(a, dtype=np.float64))
+    return np.ldexp(np.round(np.ldexp(m, bits)), e - bits)
 
 
 def candidate_pairs(T_base_camera: Sequence[np.ndarray], max_distance_m: float) -> list[tuple[int, int]]:

@@ -3,16 +3,20 @@
 The parser's defaults suit pipes of 1.5-4.5 cm radius; a thin target's short parts show fewer
 points than they ask for (:func:`parse_config_for`). And a match is a set of fitted cylinders: a
 part of a cross left unfitted can let the cross pass for a T, which the points tell
-(:func:`goes_on_through`).
+(:func:`goes_on_through`). The points also tell where a part is seen beyond what was fitted: a
+T's run seen past its branch on one flank only, too little for a fit of its own
+(:func:`seen_across_junctions`).
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
-from perception.matching import interior_junction
+from perception.matching import JUNCTION_REACH_RADII, interior_junction
 
-__all__ = ["facing_points", "goes_on_through", "parse_config_for"]
+__all__ = ["facing_points", "goes_on_through", "parse_config_for", "seen_across_junctions"]
 
 
 def facing_points(template, voxel_m: float) -> float:
@@ -90,6 +94,22 @@ def _open_sides(template, pose: np.ndarray):
             yield c_n, a_n, n.radius_m, n.length_m, c_m, a_m, m.radius_m, 2 * junction - c_n
 
 
+def _on_surface(pts, normals, centre, axis, radius_m, band_m) -> tuple[np.ndarray, np.ndarray]:
+    """Which points lie on a cylinder's surface (within ``band_m``, normals radial within 30
+    degrees), whatever its extent, and each point's offset along its axis."""
+    rel = pts - centre
+    u = rel @ axis
+    radial = rel - u[:, None] * axis
+    d = np.linalg.norm(radial, axis=1)
+    facing = np.abs(np.einsum("ij,ij->i", normals, radial)) > np.cos(np.radians(30.0)) * np.maximum(d, 1e-12)
+    return (np.abs(d - radius_m) < band_m) & facing, u
+
+
+def _off_axis(pts, centre, axis, radius_m, band_m) -> np.ndarray:
+    """Which points lie outside a cylinder's surface band (not inside a junction's other part)."""
+    return np.linalg.norm(np.cross(pts - centre, axis), axis=1) > radius_m + band_m
+
+
 def goes_on_through(template, detection, scene, band_m: float = 0.003, max_ratio: float = 0.5) -> bool:
     """Whether the scene's points show a part the template ends at another's axis going on through it.
 
@@ -103,26 +123,58 @@ def goes_on_through(template, detection, scene, band_m: float = 0.003, max_ratio
     """
     keep = scene.point_plane < 0
     pts, normals = scene.points[keep], scene.normals[keep]
-    cos_radial = np.cos(np.radians(30.0))
 
-    def on_surface(centre, axis, radius_m, length_m, other_centre, other_axis, other_radius_m) -> int:
-        rel = pts - centre
-        u = rel @ axis
-        radial = rel - u[:, None] * axis
-        d = np.linalg.norm(radial, axis=1)
-        off_other = np.linalg.norm(np.cross(pts - other_centre, other_axis), axis=1)
-        facing = np.abs(np.einsum("ij,ij->i", normals, radial)) > cos_radial * np.maximum(d, 1e-12)
-        return int(
-            (
-                (np.abs(u) < length_m / 2)
-                & (np.abs(d - radius_m) < band_m)
-                & facing
-                & (off_other > other_radius_m + band_m)
-            ).sum()
-        )
+    def count(centre, axis, radius_m, length_m, other_centre, other_axis, other_radius_m) -> int:
+        on, u = _on_surface(pts, normals, centre, axis, radius_m, band_m)
+        off_other = _off_axis(pts, other_centre, other_axis, other_radius_m, band_m)
+        return int((on & (np.abs(u) < length_m / 2) & off_other).sum())
 
     for c_n, a_n, r_n, l_n, c_m, a_m, r_m, mirror in _open_sides(template, detection.pose):
-        own = on_surface(c_n, a_n, r_n, l_n, c_m, a_m, r_m)
-        if own > 0 and on_surface(mirror, a_n, r_n, l_n, c_m, a_m, r_m) >= max_ratio * own:
+        own = count(c_n, a_n, r_n, l_n, c_m, a_m, r_m)
+        if own > 0 and count(mirror, a_n, r_n, l_n, c_m, a_m, r_m) >= max_ratio * own:
             return True
     return False
+
+
+def seen_across_junctions(template, detection, scene, min_points: int, band_m: float = 0.003):
+    """The detection with each part it saw on one side of a junction only checked in the points.
+
+    A T's run hidden in its middle (under another pipe) beyond its branch may still show a strip
+    on one flank past the hidden stretch: too little for a fit of its own (a narrow arc, few
+    points), so the match sees the run on one side of the branch only and counts it half. With the
+    pose known from the rest of the match, the points need only show that the surface is there:
+    at least ``min_points`` on the part's posed surface beyond the junction's reach on each side
+    (within ``band_m``, normals radial, off every plane, in no other fitted cylinder, outside the
+    joining part). Such a part counts whole.
+    """
+    if not detection.one_sided:
+        return detection
+    mine = {t: set() for t in detection.one_sided}
+    for t, cyl in detection.matches:
+        if t in mine:
+            mine[t].add(cyl)
+    nodes, T = template.graph.nodes, np.asarray(detection.pose, float)
+    R, t0 = T[:3, :3], T[:3, 3]
+    keep = scene.point_plane < 0
+    pts, normals, cyl_of = scene.points[keep], scene.normals[keep], scene.point_cylinder[keep]
+    confirmed = []
+    for i in detection.one_sided:
+        n = nodes[i]
+        free = (cyl_of < 0) | np.isin(cyl_of, list(mine[i]))
+        on, u = _on_surface(pts, normals, R @ n.center + t0, R @ n.axis, n.radius_m, band_m)
+        on &= free & (np.abs(u) < n.length_m / 2)
+        both = True
+        for j, m in enumerate(nodes):
+            at = interior_junction(n, m) if j != i else None
+            if at is None:
+                continue
+            on_j = on & _off_axis(pts, R @ m.center + t0, R @ m.axis, m.radius_m, band_m)
+            reach = JUNCTION_REACH_RADII * m.radius_m
+            both &= (on_j & (u < at - reach)).sum() >= min_points and (on_j & (u > at + reach)).sum() >= min_points
+        if both:
+            confirmed.append(i)
+    if not confirmed:
+        return detection
+    half = tuple(i for i in detection.one_sided if i not in confirmed)
+    completeness = detection.completeness + 0.5 * len(confirmed) / len(nodes)
+    return replace(detection, completeness=float(min(completeness, 1.0)), one_sided=half)

@@ -33,7 +33,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from perception.target import goes_on_through, parse_config_for
+from perception.target import goes_on_through, parse_config_for, seen_across_junctions
 from planning.errors import PlanningError, PlanningInputError
 from planning.nbv import NBVConfig, ViewScore, ViewScorer, part_hypotheses, posed, template_surface, views_around
 from planning.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
@@ -345,8 +345,11 @@ class ActivePerception:
         # below tells a T seen on one side of its junction from an elbow, and NBV aims at the rest
         match = MatchConfig(radius_tol_m=self.cfg.match_radius_tol_m)
         detections = detect(self.template, scene, match, self.cfg.seed, one_sided=True)
+        # a part seen past a junction in the points, too little for a fit, counts whole: with the
+        # pose known, half the points a free fit needs show the surface is there
+        min_points = self.parse_config.cylinders.min_inliers // 2
         detections = [
-            d
+            seen_across_junctions(self.template, d, scene, min_points)
             for d in detections
             if self._consistent_with_free_space(d) and not goes_on_through(self.template, d, scene)
         ]

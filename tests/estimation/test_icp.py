@@ -62,3 +62,23 @@ def test_generalized_icp_overlap_is_a_share_of_the_cloud_it_registered() -> None
     # the same surfaces, fully overlapping: a share near 1, never above (it was divided by a sparser cloud)
     assert 0.8 < r.overlap <= 1.0
     assert pose_error(r.T_target_source, T_target_source)[0] < 1e-3
+
+
+def test_a_registration_repeats_bit_for_bit() -> None:
+    """The libraries' parallel sums vary in the last bits from call to call; the result must not."""
+    from estimation.icp import _repeatable
+
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=1000) * 10.0 ** rng.integers(-8, 9, 1000)
+    # a last-bits wobble (what a reordered sum gives) leaves the rounded value unchanged
+    assert np.array_equal(_repeatable(x * (1 + 4e-16)), _repeatable(x))
+    assert np.all(np.abs(_repeatable(x) - x) <= 2.4e-10 * np.abs(x))  # 2^-32 relative at most
+
+    target = corner_scene(rng)
+    T_target_source = exp_se3(np.r_[0.02, -0.01, 0.01, 0.01, 0.005, -0.01])
+    source = corner_scene(np.random.default_rng(4)) @ inv(T_target_source)[:3, :3].T + inv(T_target_source)[:3, 3]
+    scans = ScanSet([source, target], IcpConfig(sensor_sigma_m=0.001))
+    runs = [scans.register(0, 1, T_target_source) for _ in range(4)]
+    for r in runs[1:]:
+        assert np.array_equal(r.T_target_source, runs[0].T_target_source)
+        assert np.array_equal(r.information, runs[0].information)

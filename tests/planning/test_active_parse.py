@@ -130,3 +130,40 @@ def test_a_cross_with_a_tees_radius_is_told_from_the_tee_by_its_points():
 
     beside = Cylinder(RADIUS_M, RUN_M, np.array([0.0, -0.05, 0.0]), np.array([1.0, 0.0, 0.0]))
     assert not goes_on_through(template, at_origin, _surface_cloud((*tee.cylinders, beside)))
+
+
+def test_a_run_seen_past_its_hidden_stretch_on_one_flank_counts_whole():
+    from perception.matching import Detection
+    from perception.target import seen_across_junctions
+
+    tee = _thin_tee()
+    template = template_from_model(tee, name="tee")
+    run = max(range(len(template.graph.nodes)), key=lambda i: template.graph.nodes[i].length_m)
+    branch = 1 - run
+    scene = _surface_cloud(tee.cylinders)
+    x, y = scene.points[:, 0], scene.points[:, 1]
+    on_run = np.abs(y) <= RADIUS_M + 1e-6  # the run lies along x, the branch stands along +y
+    # the far side of the run (x < 0) is hidden under another pipe but for a strip at its end,
+    # seen on one flank only: too little for a fit of its own
+    strip = on_run & (x < -0.03) & (scene.normals[:, 1] < -0.3)
+    hidden = on_run & (x < 0) & ~strip
+    keep = ~hidden
+    scene.points, scene.normals = scene.points[keep], scene.normals[keep]
+    scene.point_plane = scene.point_plane[keep]
+    scene.point_cylinder = np.where(on_run[keep] & (x[keep] > 0), 0, -1)  # the run's fit: its near side
+    strip = strip[keep]
+    one_sided = Detection("tee", 0, np.eye(4), 0.9, 0.75, ((run, 0), (branch, 1)), np.zeros((0, 4, 4)), (run,))
+
+    n_strip = int(strip.sum())
+    assert 10 <= n_strip < 40  # a narrow strip, fewer than the cylinder fit asks for
+    whole = seen_across_junctions(template, one_sided, scene, min_points=n_strip // 2)
+    assert whole.completeness == pytest.approx(1.0) and whole.one_sided == ()
+    # not enough points there: still half
+    assert seen_across_junctions(template, one_sided, scene, min_points=n_strip + 1).completeness == 0.75
+    # the strip's points belong to another fitted cylinder: not the run's surface
+    scene.point_cylinder = np.where(strip, 7, scene.point_cylinder)
+    assert seen_across_junctions(template, one_sided, scene, min_points=n_strip // 2).completeness == 0.75
+    # nothing beyond the junction at all (an elbow's arm ends there): still half
+    scene.points, scene.normals = scene.points[~strip], scene.normals[~strip]
+    scene.point_plane, scene.point_cylinder = scene.point_plane[~strip], scene.point_cylinder[~strip]
+    assert seen_across_junctions(template, one_sided, scene, min_points=1).completeness == 0.75
