@@ -16,7 +16,7 @@ import numpy as np
 
 from perception.matching import JUNCTION_REACH_RADII, interior_junction
 
-__all__ = ["facing_points", "goes_on_through", "parse_config_for", "seen_across_junctions"]
+__all__ = ["facing_points", "goes_on_through", "look_alike_axes", "parse_config_for", "seen_across_junctions"]
 
 
 def facing_points(template, voxel_m: float) -> float:
@@ -92,6 +92,23 @@ def _open_sides(template, pose: np.ndarray):
             c = float(a_m @ a_n)
             junction = c_m + float((w @ a_m - c * (w @ a_n)) / (1.0 - c * c)) * a_m  # where n's axis meets m's
             yield c_n, a_n, n.radius_m, n.length_m, c_m, a_m, m.radius_m, 2 * junction - c_n
+
+
+def look_alike_axes(template, pose: np.ndarray, spacing_m: float) -> np.ndarray:
+    """Points (N, 3) every ``spacing_m`` along the axis of each part a look-alike adds, from the
+    surface of the part it joins outward: a cross's fourth arm, the template's part that ends at
+    another's axis (a T's branch) mirrored through that axis.
+
+    Where none of them has been seen yet, the target at ``pose`` may still be that look-alike.
+    """
+    out = [np.zeros((0, 3))]
+    for c_n, _, _, l_n, _, _, r_m, mirror in _open_sides(template, pose):
+        junction = 0.5 * (c_n + mirror)
+        d = mirror - junction
+        reach = float(np.linalg.norm(d)) + 0.5 * l_n
+        s = np.arange(r_m + 0.5 * spacing_m, reach, spacing_m)
+        out.append(junction + np.outer(s, d / np.linalg.norm(d)))
+    return np.concatenate(out)
 
 
 def _on_surface(pts, normals, centre, axis, radius_m, band_m) -> tuple[np.ndarray, np.ndarray]:

@@ -8,8 +8,12 @@ One loop drives a simulated rig and a real one: it sees the arm and the camera o
 3. parses the fused cloud inside the box, with settings the target's smallest part can meet
    (:func:`perception.target.parse_config_for`), and matches the target's template; a match whose surface
    stands in space seen free, or one of its parts going on through a junction in the points
-   (a cross whose fourth arm was seen but not fitted, :func:`perception.target.goes_on_through`), is dropped,
-4. stops when the best detection is complete enough or the view budget is spent, else
+   (a cross whose fourth arm was seen but not fitted, :func:`perception.target.goes_on_through`), is dropped;
+   a part fitted on one side of a junction only but seen past it in the points counts whole
+   (:func:`perception.target.seen_across_junctions`),
+4. stops when the best detection is complete enough, and the place where a look-alike would
+   differ (a cross's fourth arm beside a T's run) has been seen or one view went to see it; or
+   when the view budget is spent; else
 5. chooses the next view (next best view, or a baseline), plans a collision-free path there
    through known free space and executes it.
 
@@ -33,7 +37,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from perception.target import goes_on_through, parse_config_for, seen_across_junctions
+from perception.target import goes_on_through, look_alike_axes, parse_config_for, seen_across_junctions
 from planning.errors import PlanningError, PlanningInputError
 from planning.nbv import NBVConfig, ViewScore, ViewScorer, part_hypotheses, posed, template_surface, views_around
 from planning.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
@@ -68,6 +72,14 @@ class ActiveConfig(BaseModel):
     )
     max_free_fraction: float = Field(
         0.1, ge=0, le=1, description="a detection whose template surface lies this much in seen-free space is dropped"
+    )
+    max_look_alike_unseen: float = Field(
+        0.5,
+        ge=0,
+        le=1,
+        description="a complete detection ends the search only when no more than this share of the place a "
+        "look-alike's extra part would take (a cross's fourth arm beside a T) is still unknown, or once one view "
+        "went to see it",
     )
     part_radius_tol_m: float = Field(
         0.004, gt=0, description="a seen cylinder this close to a template radius may be part of the target"
@@ -265,13 +277,15 @@ class ActivePerception:
     def run(self, pick: bool = True) -> ActiveResult:
         """Look until the target is complete or the budget is spent, then (optionally) pick it."""
         score: ViewScore | None = None
+        looked = False  # whether the last view went to see where a look-alike would differ
         while True:
             state = self._look(score)
             detection = state["detection"]
-            complete = detection is not None and detection.completeness >= self.cfg.completeness_goal
+            complete = self._complete(detection, looked)
             if complete or len(self._views) >= self.cfg.max_views:
                 stop = "complete" if complete else "budget"
                 break
+            looked = detection is not None and detection.completeness >= self.cfg.completeness_goal
             score = self._next_view(detection)
             if score is None:
                 stop = "no reachable view"
@@ -288,10 +302,37 @@ class ActivePerception:
                 break
             state = self._look(score)
             detection = state["detection"]
-            if detection is None or detection.completeness < self.cfg.completeness_goal:
+            if not self._complete(detection, looked=True):
                 break  # the target is no longer complete: keep the pick that was tried
             result = self._pick(self._result(state, stop))
         return result
+
+    def _complete(self, detection, looked: bool) -> bool:
+        """Whether the detection is complete, and the place a look-alike would differ in seen enough.
+
+        One view goes to see that place (``looked``: the last one did); the place may be hidden
+        from every view (under another pipe), so after it the detection is taken as it is.
+        """
+        if detection is None or detection.completeness < self.cfg.completeness_goal:
+            return False
+        if looked:
+            return True
+        points, unknown = self._look_alike_place(detection)
+        if len(points) and unknown.mean() > self.cfg.max_look_alike_unseen:
+            self.progress(f"{self.template.name} complete, but where a look-alike would go on is not seen yet")
+            return False
+        return True
+
+    def _look_alike_place(self, detection) -> tuple[np.ndarray, np.ndarray]:
+        """Points (N, 3) inside the grid along where a look-alike's extra part would be, and which are unknown.
+
+        A T whose branch's mirror place through its run is hidden may be a cross whose fourth arm
+        lies under another pipe: only a view of that place tells (seen free; or its points show
+        the arm, :func:`perception.target.goes_on_through`).
+        """
+        axis = look_alike_axes(self.template, detection.pose, self.grid.voxel_m)
+        flat, inside = self.grid.index(axis)
+        return axis[inside], self._seen_states().reshape(-1)[flat[inside]] == UNKNOWN
 
     def _result(self, state: dict, stop: str) -> ActiveResult:
         return ActiveResult(
@@ -607,6 +648,9 @@ class ActivePerception:
             return ViewScorer(self.grid, k, near, None, nbv, states, self._box_inside), [
                 np.asarray(detection.pose)[:3, 3]
             ]
+        if detection is not None and detection.completeness >= self.cfg.completeness_goal:
+            points, unknown = self._look_alike_place(detection)  # complete, but it may be a look-alike
+            return ViewScorer(self.grid, k, points[unknown], None, nbv, states, self._box_inside), [points.mean(axis=0)]
         if detection is not None:
             return ViewScorer(
                 self.grid, k, *hypothesis_surface(self.template, detection), nbv, states, self._box_inside

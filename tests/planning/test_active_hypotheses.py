@@ -66,3 +66,30 @@ def test_only_the_hypotheses_in_unseen_space_survive(cyton):
     assert np.all(centres[:, 1] > 0.015)
     assert np.all(centres[:, 2] > z_axis - 0.005)
     assert np.min(np.linalg.norm(centres - [0.3, 0.04, z_axis], axis=1)) < 1e-6
+
+
+@pytest.mark.parametrize("mirror_seen", [True, False])
+def test_a_complete_tee_ends_the_search_only_once_a_crosss_fourth_arm_is_ruled_out(cyton, mirror_seen):
+    """A T on the floor seen whole from above; the place beside its run where a cross's fourth arm
+    would lie (-y) is either seen through to the floor, or hidden (its floor never seen)."""
+    loop = _loop(cyton)
+    z_axis = FLOOR_Z + R
+    g = np.arange(-0.14, 0.14, 0.004)
+    x, y = np.meshgrid(0.3 + g, g * 0.85)
+    floor = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, FLOOR_Z)])
+    under_tee = ((np.abs(floor[:, 0] - 0.3) < 0.08) & (np.abs(floor[:, 1]) < R)) | (
+        (np.abs(floor[:, 0] - 0.3) < R) & (floor[:, 1] > 0) & (floor[:, 1] < 0.08)
+    )
+    fourth_arm = (np.abs(floor[:, 0] - 0.3) < 0.03) & (floor[:, 1] < 0) & (floor[:, 1] > -0.09)
+    keep = ~under_tee & (mirror_seen | ~fourth_arm)
+    loop.grid.integrate(floor[keep], origin_base=np.array([0.3, 0.0, 0.35]))
+    T = np.eye(4)
+    T[:3, 3] = (0.3, 0.0, z_axis)
+    tee = SimpleNamespace(pose=T, completeness=1.0)
+
+    assert loop._complete(tee, looked=False) == mirror_seen
+    assert loop._complete(tee, looked=True)  # one view went to see that place: taken as it is
+    if not mirror_seen:  # the next view is scored for that place, on the run's other side
+        scorer, centres = loop._scorer(tee, loop._seen_states())
+        assert len(scorer._pts) >= 4 and np.all(scorer._pts[:, 1] < -R)
+        assert centres[0][1] < -R
