@@ -111,12 +111,39 @@ def cylinder_hypotheses(p1, n1, p2, n2):
     return c, axis, r, valid
 
 
-def _score(ps, ns, c, a, r, distance_m, cos_min):
+# A point its sensor saw faces the sensor: on a cylinder, its outward radial direction points
+# against its viewing ray, up to the silhouette. Depth noise moves a point along its ray, which
+# at the silhouette turns its radial direction toward the ray by (displacement / r) while
+# keeping it inside the band (the radial distance changes by displacement^2 / 2r only). A point
+# whose radial direction makes a cosine with its ray above this many inlier bands (2.5 noise
+# deviations each) over r, five deviations at 2 (more than noise does: a margin as large again
+# for the model's own error and a voxel centroid's), lies on the side of the cylinder its sensor
+# could not see: the cylinder would hide it, so it is not on it. It is another surface inside the
+# band: the other arm beyond an elbow's bend, a pipe underneath, a larger cylinder laid across
+# two pipes. Measured on the ``activepick bench perception`` scenes (fused two-view clouds):
+# cylinders found 93.7 -> 95.1 % at 0.19 px and 85.1 -> 87.2 % at 0.3 px, false ones 0.20 ->
+# 0.10 and 0.45 -> 0.40 a scene; 97.2 -> 96.5 % at 0.1 px and 96.5 -> 95.8 % at 0.16 px (each a
+# narrow strip at the edge of the arc check); on the next 20 scenes (``--seed 1``) 95.6 -> 96.3 %
+# at 0.19 px, 80.9 % at 0.3 px either way, false ones there 0.80 -> 0.70. 1.5 bands gave 94.4
+# and 88.7 % on the first scenes, 96.3 and 87.5 % on the next.
+_BACK_FACING_BANDS = 2.0
+_RESCORED = 8  # hypotheses of a batch re-scored with that check
+
+
+def _faces_sensor(ray_dot_radial, d, r, distance_m):
+    """Whether points whose radial vector (length ``d``) makes ``ray_dot_radial`` with their unit
+    viewing ray can lie on a cylinder of radius ``r`` seen by their sensor (see _BACK_FACING_BANDS)."""
+    return ray_dot_radial < (_BACK_FACING_BANDS * distance_m / np.maximum(r, 1e-9)) * d
+
+
+def _score(ps, ns, c, a, r, distance_m, cos_min, rays=None):
     """(H,) scores of H hypotheses on S points: a few (S, H) float32 products.
 
     The score is MSAC's truncated quadratic, sum of 1 - (residual / distance)^2 over inliers, so
     that of two hypotheses with as many inliers the tighter one wins (a wide inlier band on a
-    noisy cloud otherwise lets a too-large cylinder lie across a fat pipe's flank).
+    noisy cloud otherwise lets a too-large cylinder lie across a fat pipe's flank). With
+    ``rays`` (S, 3), the points' unit viewing directions, points on the side of a hypothesis
+    their sensor could not see are no inliers of it (see ``_BACK_FACING_BANDS``).
     """
     ps, ns = ps.astype(np.float32), ns.astype(np.float32)
     c, a, r = c.astype(np.float32), a.astype(np.float32), r.astype(np.float32)
@@ -134,7 +161,15 @@ def _score(ps, ns, c, a, r, distance_m, cos_min):
     nv -= na  # normal . radial vector
     nv *= nv
     ok = nv > np.float32(cos_min**2) * d2
-    d = np.sqrt(d2, out=d2)
+    d = np.sqrt(d2, out=d2)  # distance to the axis
+    if rays is not None:
+        rays = rays.astype(np.float32)
+        rv = dot3(rays, -c)
+        rv += np.einsum("ij,ij->i", rays, ps)[:, None]
+        ra = dot3(rays, a)
+        ra *= pa
+        rv -= ra  # ray . radial vector
+        ok &= _faces_sensor(rv, d, r, np.float32(distance_m))
     d -= r
     d *= np.float32(1.0 / distance_m)
     d *= d
@@ -142,13 +177,16 @@ def _score(ps, ns, c, a, r, distance_m, cos_min):
     return np.where(ok, 1.0 - d, 0.0).sum(axis=0)
 
 
-def _inliers(points, normals, c, a, r, distance_m, cos_min):
+def _inliers(points, normals, c, a, r, distance_m, cos_min, rays=None):
     v = points - c
     t = v @ a
     radial = v - t[:, None] * a
     d = np.linalg.norm(radial, axis=1)
     cos_radial = np.abs(np.einsum("ij,ij->i", normals, radial)) / np.maximum(d, 1e-12)
-    return (np.abs(d - r) < distance_m) & (cos_radial > cos_min), t, radial, d
+    ok = (np.abs(d - r) < distance_m) & (cos_radial > cos_min)
+    if rays is not None:
+        ok &= _faces_sensor(np.einsum("ij,ij->i", rays, radial), d, r, distance_m)
+    return ok, t, radial, d
 
 
 def arc_coverage_deg(
@@ -438,10 +476,11 @@ def _largest_run(t: np.ndarray, max_gap_m: float) -> np.ndarray:
     return mask
 
 
-def _finish(points, normals, idx, c, a, r, distance_m, cos_min, max_gap_m, window=None):
+def _finish(points, normals, idx, c, a, r, distance_m, cos_min, max_gap_m, window=None, rays=None):
     """Inliers of a refined model among ``idx``, kept to one contiguous run along the axis (and
-    to the axial ``window`` (lo, hi) from ``c`` when given)."""
-    mask, t, _, _ = _inliers(points[idx], normals[idx], c, a, r, distance_m, cos_min)
+    to the axial ``window`` (lo, hi) from ``c`` when given; with ``rays``, facing their sensor)."""
+    ray = None if rays is None else rays[idx]
+    mask, t, _, _ = _inliers(points[idx], normals[idx], c, a, r, distance_m, cos_min, ray)
     if window is not None:
         mask &= (t >= window[0]) & (t <= window[1])
     sel = np.flatnonzero(mask)
@@ -528,6 +567,7 @@ def _best_hypothesis(
     pair_max_distance_m,
     distance_m,
     cos_min,
+    rays=None,
 ):
     cos_pair = np.cos(np.radians(8.0))  # nearly parallel normals give an ill-defined axis
     ps, ns = points[sub], normals[sub]
@@ -548,6 +588,12 @@ def _best_hypothesis(
             continue
         c, a, r = c[valid], a[valid], r[valid]
         score = _score(ps, ns, c, a, r, distance_m, cos_min)
+        if rays is not None:
+            # the best few re-scored without the points on their sides the sensor could not
+            # see (all of them would add 4 % to a two-view parse, for the same cylinders)
+            top = np.argsort(score)[-_RESCORED:]
+            score = np.zeros_like(score)
+            score[top] = _score(ps, ns, c[top], a[top], r[top], distance_m, cos_min, rays[sub])
         k = int(np.argmax(score))
         if score[k] > best_score:
             best_score, best = float(score[k]), (c[k], a[k], float(r[k]))
@@ -582,6 +628,7 @@ def extract_cylinders(
     trim_slice_m: float = 0.01,
     refit_shared: bool = True,
     narrow_arc_deg: float | None = None,
+    merge_tolerances: tuple[float, float, float, float] | None = None,
 ) -> list[CylinderFit]:
     """Take cylinders out of one cluster, best first, until none is good enough.
 
@@ -593,13 +640,16 @@ def extract_cylinders(
         min_inliers: a cylinder needs at least this many points.
         min_arc_deg: ... and must cover at least this much of its circle.
         narrow_arc_deg: ... or down to this much with more inliers (:func:`narrow_arc_factor`).
-        max_cylinders: at most this many per cluster.
+        max_cylinders: at most this many per cluster, not counting pieces of one already found
+            (see ``merge_tolerances``).
         batches, batch_size: RANSAC draws ``batches`` x ``batch_size`` hypotheses per cylinder.
         sample_size: hypotheses are scored on at most this many points.
         pair_max_distance_m: the two points of a hypothesis are at most this far apart.
         max_gap_m: inliers separated by a wider gap along the axis are not one cylinder.
         rng: randomness of the draws.
-        rays: (N, 3) unit viewing directions (sensor to point), for the noise-aware refinement.
+        rays: (N, 3) unit viewing directions (sensor to point), for the noise-aware refinement,
+            and to leave out of a cylinder the points on its side their sensor could not see
+            (``_BACK_FACING_BANDS``).
         weights: (N,) weight of each point in the refinement (the number of raw points a voxel
             centroid stands for, so that noise spread over several voxels is not over-counted).
         refine_points: the refinement uses at most this many points (a random subset).
@@ -618,6 +668,12 @@ def extract_cylinders(
         refit_shared: once a cluster's cylinders are found, refit each one whose points the
             others share on the points nearer its surface than theirs (:func:`_refit_shared`;
             noisy clouds: on a ``low_noise`` one :func:`_share_junctions` shares the points).
+        merge_tolerances: ``(angle_deg, radius_tol_m, offset_m, max_gap_m)`` of
+            :func:`merge_collinear`: a fit that those would merge with one found before it is a
+            piece of the same pipe (a cross's run cut in two by the other run, a pipe by an
+            occluder) and does not count toward ``max_cylinders``: the cap bounds the distinct
+            cylinders of a cluster, and a cluster of several pipes touching, each cut in pieces,
+            would otherwise lose its last pipes to it (None: every fit counts).
     """
     cos_min = np.cos(np.radians(normal_angle_deg))
 
@@ -628,9 +684,10 @@ def extract_cylinders(
     taken = np.zeros(len(points), bool)  # points that accepted cylinders took out of the pool
     fits: list[CylinderFit] = []
     failures = 0
+    pieces = 0  # fits that are pieces of one found before them
     # a cluster that yields nothing at the first try is given up (clutter); one with cylinders
     # gets a few more tries for the rest
-    while len(fits) < max_cylinders and len(free) >= min_inliers and failures < (3 if fits else 2):
+    while len(fits) - pieces < max_cylinders and len(free) >= min_inliers and failures < (3 if fits else 2):
         sub = free if len(free) <= sample_size else rng.choice(free, sample_size, replace=False)
         best, score = _best_hypothesis(
             points,
@@ -644,6 +701,7 @@ def extract_cylinders(
             pair_max_distance_m=pair_max_distance_m,
             distance_m=distance_m,
             cos_min=cos_min,
+            rays=rays,
         )
         # an MSAC score is about half the inlier count for noise filling the band
         if best is None or 2.0 * score * len(free) / len(sub) < min_inliers:
@@ -651,12 +709,13 @@ def extract_cylinders(
         c, a, r = best
         # refine on a band wider than the inlier band (robust loss), then select the inliers
         for band, cap in ((2.0, refine_points // 2), (1.5, refine_points)):
-            mask, _, _, _ = _inliers(points[free], normals[free], c, a, r, band * distance_m, cos_min)
+            ray = None if rays is None else rays[free]
+            mask, _, _, _ = _inliers(points[free], normals[free], c, a, r, band * distance_m, cos_min, ray)
             cand = free[mask]
             if len(cand) < 6:
                 break
             c, a, r = refit(cand, cap, c, a, r)
-        fin = _finish(points, normals, free, c, a, r, distance_m, cos_min, max_gap_m)
+        fin = _finish(points, normals, free, c, a, r, distance_m, cos_min, max_gap_m, rays=rays)
         if fin is None:
             failures += 1
             continue
@@ -671,7 +730,7 @@ def extract_cylinders(
         if win is not None:
             # refit on the consistent part alone, then take the inliers inside it
             c, a, r = refit(idx[(t_idx >= win[0]) & (t_idx <= win[1])], refine_points, c, a, r)
-            fin = _finish(points, normals, free, c, a, r, distance_m, cos_min, max_gap_m, window=win)
+            fin = _finish(points, normals, free, c, a, r, distance_m, cos_min, max_gap_m, window=win, rays=rays)
             if fin is None:
                 failures += 1
                 continue
@@ -712,6 +771,8 @@ def extract_cylinders(
                 rms_m=float(np.sqrt(np.mean(res**2))),
             )
         )
+        if merge_tolerances is not None and any(_collinear(g, fits[-1], *merge_tolerances) for g in fits[:-1]):
+            pieces += 1
         taken[free[explained]] = True
         free = free[~explained]
     if refit_shared and not low_noise and len(fits) > 1:
@@ -775,7 +836,7 @@ def _refit_shared(
         ck, ak, rk = _refine_on(
             points, rays, weights, own, _REFIT_POINTS, f.center, f.axis, f.radius_m, distance_m, rng, _REFIT_ITERATIONS
         )
-        fin = _finish(points, normals, own, ck, ak, rk, distance_m, cos_min, max_gap_m)
+        fin = _finish(points, normals, own, ck, ak, rk, distance_m, cos_min, max_gap_m, rays=rays)
         if fin is None:
             out.append(f)
             continue
@@ -867,11 +928,12 @@ def refit_at_junctions(
     0.3 on the true surface alone). Once both parts are found, a point within the partner's
     radius plus ``band_m`` (the inlier band: its surface with the noise) of its axis, inside its
     extent (and up to its radius beyond the junction), is no evidence for this one; this one's own
-    wall there is mostly hidden inside the partner anyway. A part that runs on past the junction
-    is refitted without those points; one that ends near it only when they lie significantly
-    outside its refitted surface (else they are its own wall). The refit starts from the current
-    fit, and keeps the inliers and the acceptance that the extraction gave; it is kept when at
-    least ``min_inliers`` points remain outside and its radius stays in range.
+    wall there is mostly hidden inside the partner anyway. Each part is refitted without those
+    points, and the refit is kept only when they lie significantly outside its refitted surface,
+    in front of it as the camera sees it: the partner's wall does, this one's own wall does not,
+    and then the points left out were evidence, not contamination. The refit starts from the
+    current fit, and keeps the inliers and the acceptance that the extraction gave; it is kept
+    when at least ``min_inliers`` points remain outside and its radius stays in range.
 
     Args:
         fits: accepted cylinders; inliers index ``points``.
@@ -890,18 +952,12 @@ def refit_at_junctions(
         f = fits[i]
         p = points[f.inliers]
         inside = np.zeros(len(p), bool)
-        past = False
         for j in js:
             g = fits[j]
             # the junction: where the axes pass closest, as offsets along each from its centre
             w, b = f.center - g.center, float(f.axis @ g.axis)
             den = max(1.0 - b * b, 1e-9)
             tj = (w @ g.axis - b * (w @ f.axis)) / den
-            ti = (b * (w @ g.axis) - w @ f.axis) / den
-            # a part whose inliers run on past the junction (by half the partner's radius: an
-            # elbow's arm fitted through the bend, a cross's or a T's run) holds the partner's
-            # surface there
-            past |= min(ti + 0.5 * f.length_m, 0.5 * f.length_m - ti) >= 0.5 * g.radius_m
             # the partner's volume reaches the junction and its radius beyond: a part fitted
             # short of the bend still closes it
             lo = min(-0.5 * g.length_m, tj - g.radius_m) - band_m
@@ -928,17 +984,17 @@ def refit_at_junctions(
         if not radius_min_m <= r <= radius_max_m:
             continue
         res = _residuals(p, None if rays is None else rays[f.inliers], c, a, r)
-        if not past:
-            # one that ends near the junction may hold some (an arm leaning into the bend) or
-            # none (an arm or a branch fitted on its own wall, whose base a cut would only take
-            # off: measured 0.1-0.3 -> 1.1-1.5 degrees on short arms): the points inside are the
-            # partner's when they lie outside the refitted surface, in front of it as the camera
-            # sees them (its own wall would be hidden behind its front), by three standard
-            # errors of their mean
-            outward = -res if rays is not None else res
-            se = np.std(outward[~inside]) / np.sqrt(inside.sum())
-            if outward[inside].mean() <= 3.0 * se:
-                continue
+        # the points inside may be the partner's (an arm leaning into the bend, a run holding a
+        # branch's base) or this one's own wall (an arm or a branch fitted on its own wall, whose
+        # base a cut would only take off: measured 0.1-0.3 -> 1.1-1.5 degrees on short arms; a
+        # fat elbow's arm, fitted right through the bend, of which the partner's volume holds
+        # more than half: 0.5 -> 2.9 degrees at 0.3 px). They are the partner's when they lie
+        # outside the refitted surface, in front of it as the camera sees them (its own wall
+        # would be hidden behind its front), by three standard errors of their mean
+        outward = -res if rays is not None else res
+        se = np.std(outward[~inside]) / np.sqrt(inside.sum())
+        if outward[inside].mean() <= 3.0 * se:
+            continue
         t = (p - c) @ a
         lo, hi = float(t.min()), float(t.max())
         out[i] = replace(

@@ -132,7 +132,12 @@ class CylinderConfig(_Stage):
     without the extent elbows' bends came back; see :func:`perception.cylinders.arc_supported`;
     None, or ``min_arc_deg`` or more = no narrower arc)."""
     max_cylinders: int = Field(6, ge=1)
-    """Per cluster."""
+    """Per cluster, not counting the pieces of one found before them (those the ``merge_*``
+    tolerances would merge: a cross's run cut in two by the other run): the cap bounds a cluster's
+    distinct cylinders (measured on the ``activepick bench perception`` scenes at 0.19 px: an 11k
+    point cluster of three touching pipes, six cylinders, had lost its last one to the second
+    piece of a cross's run, found now with this seed, not with every one; the other scenes and
+    levels, and the next 20 scenes, unchanged)."""
     batches: int = Field(2, ge=1)
     batch_size: int = Field(256, ge=1)
     sample_size: int = Field(600, ge=10)
@@ -150,7 +155,12 @@ class CylinderConfig(_Stage):
     (:func:`perception.cylinders.refit_at_junctions`): the other part's wall and end cap there
     pass the inlier checks and tilt the axis toward it (measured on the ``activepick bench
     perception`` scenes: axis error p90 0.55 -> 0.01 degree noise-free, 0.79 -> 0.36 at 0.1 px,
-    1.23 -> 0.56 at 0.16 px, 1.21 -> 0.89 at 0.19 px; about neutral at 0.3 px)."""
+    1.23 -> 0.56 at 0.16 px, 1.21 -> 0.89 at 0.19 px; about neutral at 0.3 px). The refit is
+    kept only when the points left out lie significantly outside it (else they were its own
+    wall: a fat elbow's arm, fitted through the bend, turned 0.5 -> 2.9 degrees on what the
+    partner's volume left of it; measured at 0.3 px: axis p90 1.58 -> 1.48 degrees, found 84.4 ->
+    85.1 %, false 0.50 -> 0.45 a scene; p90 0.32 -> 0.38 and 0.59 -> 0.66 degree at 0.1 and 0.16
+    px, medians unchanged or lower)."""
     pair_max_distance_m: float = Field(0.08, gt=0)
     max_gap_m: float = Field(0.025, gt=0)
     """Inliers further apart than this along the axis are different cylinders."""

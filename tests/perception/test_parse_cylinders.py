@@ -298,3 +298,118 @@ def test_junction_refit_cuts_the_partner_out_of_a_run_not_off_a_branch():
     assert _angle_deg(out[0].axis, x) < 0.05 and abs(out[0].radius_m - r) < 1e-4
     np.testing.assert_array_equal(out[0].inliers, fits[0].inliers)  # the inliers stay
     assert out[1] is fits[1]
+
+
+def test_pieces_of_one_pipe_do_not_count_toward_the_cap_on_cylinders():
+    # a 25 mm pipe cut in two by an 8 cm gap (a cross's other run, an occluder) and a smaller
+    # pipe beside it, with room for two cylinders: the second piece used to take the last place
+    rng = np.random.default_rng(10)
+    long_pipe, vp = view_cylinder([0.0, 0.0, 0.9], [1.0, 0, 0], 0.025, 0.4, 0.001, rng)
+    long_pipe = long_pipe[np.abs(long_pipe[:, 0]) > 0.04]
+    short_pipe, _ = view_cylinder([0.0, 0.12, 0.9], [1.0, 0, 0], 0.02, 0.1, 0.001, rng)
+    vox, normals, rays, w = _prepare(np.vstack([long_pipe, short_pipe]), vp)
+
+    def radii(tolerances):
+        fits = extract_cylinders(
+            vox,
+            normals,
+            distance_m=0.005,
+            rng=np.random.default_rng(0),
+            rays=rays,
+            weights=w,
+            **{**PARAMS, "max_cylinders": 2},
+            merge_tolerances=tolerances,
+        )
+        return sorted(f.radius_m for f in fits)
+
+    assert len(radii(None)) == 2 and min(radii(None)) > 0.0235  # the two pieces took both places
+    found = radii((5.0, 0.005, 0.01, 0.15))
+    assert len(found) == 3
+    assert abs(found[0] - 0.02) < 0.001 and all(abs(r - 0.025) < 0.001 for r in found[1:])
+
+
+def test_junction_refit_leaves_a_run_whose_points_at_the_junction_are_its_own():
+    """A T's run fitted on its own wall alone: the points inside the branch's volume lie on it, so
+    leaving them out would only lose evidence, and the fit stands (on a fat elbow's arm, refitting
+    without the partner's volume turned the axis 0.5 -> 2.9 degrees at 0.3 px)."""
+    from perception.cylinders import CylinderFit, refit_at_junctions
+
+    rng = np.random.default_rng(1)
+    r = 0.025
+    x, y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    phi, t = rng.uniform(0, 2 * np.pi, 3000), rng.uniform(-0.11, 0.11, 3000)
+    rho = r + 0.002 * rng.standard_normal(3000)
+    run = np.column_stack([t, rho * np.cos(phi), rho * np.sin(phi)])
+    run = run[~((np.abs(run[:, 0]) < r) & (run[:, 1] > 0))]  # hidden inside the branch
+    phi, t = rng.uniform(0, 2 * np.pi, 1500), rng.uniform(0.0, 0.11, 1500)
+    branch = np.column_stack([r * np.cos(phi), t, r * np.sin(phi)])
+    branch = branch[np.hypot(branch[:, 1], branch[:, 2]) > r]  # hidden inside the run
+    points = np.vstack([run, branch])
+    fits = [
+        CylinderFit(np.zeros(3), x, r, 0.22, np.arange(len(run)), 360.0, 0.002),
+        CylinderFit(0.055 * y, y, r, 0.11, np.arange(len(run), len(points)), 360.0, 0.0),
+    ]
+    kw = dict(band_m=0.005, loss_scale_m=0.005, min_inliers=40, radius_min_m=0.008, radius_max_m=0.1)
+    out = refit_at_junctions(fits, points, [(0, 1)], rng=np.random.default_rng(0), **kw)
+    assert out[0] is fits[0]
+
+
+def test_points_on_the_side_of_a_cylinder_its_sensor_could_not_see_are_not_its_inliers():
+    # a 30 mm pipe 0.9 m from the camera, 3 mm depth noise (band 2.5 sigma): every point the
+    # camera saw stays an inlier; points on the far side (another surface inside the band there:
+    # the other arm beyond an elbow's bend, a pipe underneath) are no inliers and score nothing
+    from perception.cylinders import _inliers, _score, perpendicular_basis
+
+    rng = np.random.default_rng(11)
+    c, a, r, band, cos_min = np.array([0.0, 0.0, 0.9]), np.array([1.0, 0, 0]), 0.03, 0.0075, np.cos(np.radians(30))
+    seen, _ = view_cylinder(c, a, r, 0.2, 0.003 / 0.81, rng)
+
+    def radial_normals(p):
+        v = p - c
+        v -= (v @ a)[:, None] * a
+        return v / np.linalg.norm(v, axis=1)[:, None]
+
+    def rays_of(p):
+        return p / np.linalg.norm(p, axis=1)[:, None]
+
+    without = _inliers(seen, radial_normals(seen), c, a, r, band, cos_min)[0]
+    with_rays = _inliers(seen, radial_normals(seen), c, a, r, band, cos_min, rays_of(seen))[0]
+    assert without.mean() > 0.95
+    assert np.count_nonzero(without & ~with_rays) <= 0.001 * len(seen)
+    e1, e2 = perpendicular_basis(a)
+    phi, t = rng.uniform(0, 2 * np.pi, 4000), rng.uniform(-0.1, 0.1, 4000)
+    ring = c + t[:, None] * a + r * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+    hidden = ring[np.einsum("ij,ij->i", radial_normals(ring), rays_of(ring)) > 0.7]
+    assert _inliers(hidden, radial_normals(hidden), c, a, r, band, cos_min)[0].all()
+    assert not _inliers(hidden, radial_normals(hidden), c, a, r, band, cos_min, rays_of(hidden))[0].any()
+    args = (hidden, radial_normals(hidden), c[None], a[None], np.array([r]), band, cos_min)
+    assert _score(*args)[0] > 0.9 * len(hidden) and _score(*args, rays_of(hidden))[0] == 0.0
+
+
+def test_hypotheses_are_scored_without_the_points_their_sensor_could_not_see():
+    # the whole circle of a 30 mm pipe within the band: a hypothesis's consensus counts the half
+    # the camera faces (and a strip past the silhouette that noise could move there), not the rest
+    from perception.cylinders import _best_hypothesis, perpendicular_basis
+
+    rng = np.random.default_rng(12)
+    c, a, r = np.array([0.0, 0.0, 0.9]), np.array([1.0, 0, 0]), 0.03
+    e1, e2 = perpendicular_basis(a)
+    phi, t = rng.uniform(0, 2 * np.pi, 1200), rng.uniform(-0.1, 0.1, 1200)
+    normals = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2
+    pts = c + t[:, None] * a + r * normals
+    rays = pts / np.linalg.norm(pts, axis=1)[:, None]
+    kw = dict(
+        batches=2,
+        batch_size=256,
+        radius_min_m=0.008,
+        radius_max_m=0.1,
+        pair_max_distance_m=0.08,
+        distance_m=0.005,
+        cos_min=np.cos(np.radians(30)),
+    )
+    sub = np.arange(len(pts))
+    _, blind = _best_hypothesis(pts, normals, sub, np.random.default_rng(0), **kw)
+    best, seen = _best_hypothesis(pts, normals, sub, np.random.default_rng(0), rays=rays, **kw)
+    assert blind > 0.95 * len(pts)
+    assert 0.4 * len(pts) < seen < 0.7 * len(pts)
+    assert abs(best[2] - r) < 0.001 and _angle_deg(best[1], a) < 1.0
