@@ -308,7 +308,7 @@ class ActivePerception:
         return result
 
     def _complete(self, detection, looked: bool) -> bool:
-        """Whether the detection is complete, and the place a look-alike would differ in seen enough.
+        """Whether the detection is complete and the place where a look-alike would differ is seen enough.
 
         One view goes to see that place (``looked``: the last one did); the place may be hidden
         from every view (under another pipe), so after it the detection is taken as it is.
