@@ -166,10 +166,7 @@ def seen_across_junctions(template, detection, scene, min_points: int, band_m: f
     """
     if not detection.one_sided:
         return detection
-    mine = {t: set() for t in detection.one_sided}
-    for t, cyl in detection.matches:
-        if t in mine:
-            mine[t].add(cyl)
+    mine = {i: [c for t, c in detection.matches if t == i] for i in detection.one_sided}  # its fitted pieces
     nodes, T = template.graph.nodes, np.asarray(detection.pose, float)
     R, t0 = T[:3, :3], T[:3, 3]
     keep = scene.point_plane < 0
@@ -177,7 +174,7 @@ def seen_across_junctions(template, detection, scene, min_points: int, band_m: f
     confirmed = []
     for i in detection.one_sided:
         n = nodes[i]
-        free = (cyl_of < 0) | np.isin(cyl_of, list(mine[i]))
+        free = (cyl_of < 0) | np.isin(cyl_of, mine[i])
         on, u = _on_surface(pts, normals, R @ n.center + t0, R @ n.axis, n.radius_m, band_m)
         on &= free & (np.abs(u) < n.length_m / 2)
         both = True
