@@ -120,12 +120,12 @@ def cylinder_hypotheses(p1, n1, p2, n2):
 # for the model's own error and a voxel centroid's), lies on the side of the cylinder its sensor
 # could not see: the cylinder would hide it, so it is not on it. It is another surface inside the
 # band: the other arm beyond an elbow's bend, a pipe underneath, a larger cylinder laid across
-# two pipes. Measured on the ``activepick bench perception`` scenes (fused two-view clouds):
-# cylinders found 93.7 -> 95.1 % at 0.19 px and 85.1 -> 87.2 % at 0.3 px, false ones 0.20 ->
-# 0.10 and 0.45 -> 0.40 a scene; 97.2 -> 96.5 % at 0.1 px and 96.5 -> 95.8 % at 0.16 px (each a
-# narrow strip at the edge of the arc check); on the next 20 scenes (``--seed 1``) 95.6 -> 96.3 %
-# at 0.19 px, 80.9 % at 0.3 px either way, false ones there 0.80 -> 0.70. 1.5 bands gave 94.4
-# and 88.7 % on the first scenes, 96.3 and 87.5 % on the next.
+# two pipes. Measured on the ``activepick bench perception`` scenes (fused two-view clouds), with
+# the junction refit's significance test: cylinders found 93.0 -> 94.4 % at 0.19 px and 83.7 ->
+# 87.2 % at 0.3 px, false ones 0.20 -> 0.10 and 0.50 -> 0.45 a scene; 97.2 -> 96.5 % at 0.1 px
+# and 96.5 -> 95.8 % at 0.16 px (each a narrow strip at the edge of the arc check). The factor
+# was chosen among 1, 1.5 and 2 on those scenes; on the next 20 (``--seed 1``) 1.5 and 2 gave
+# 96.3 % both at 0.19 px, 87.5 and 80.9 % at 0.3 px.
 _BACK_FACING_BANDS = 2.0
 _RESCORED = 8  # hypotheses of a batch re-scored with that check
 
@@ -628,7 +628,6 @@ def extract_cylinders(
     trim_slice_m: float = 0.01,
     refit_shared: bool = True,
     narrow_arc_deg: float | None = None,
-    merge_tolerances: tuple[float, float, float, float] | None = None,
 ) -> list[CylinderFit]:
     """Take cylinders out of one cluster, best first, until none is good enough.
 
@@ -640,8 +639,7 @@ def extract_cylinders(
         min_inliers: a cylinder needs at least this many points.
         min_arc_deg: ... and must cover at least this much of its circle.
         narrow_arc_deg: ... or down to this much with more inliers (:func:`narrow_arc_factor`).
-        max_cylinders: at most this many per cluster, not counting pieces of one already found
-            (see ``merge_tolerances``).
+        max_cylinders: at most this many per cluster.
         batches, batch_size: RANSAC draws ``batches`` x ``batch_size`` hypotheses per cylinder.
         sample_size: hypotheses are scored on at most this many points.
         pair_max_distance_m: the two points of a hypothesis are at most this far apart.
@@ -668,12 +666,6 @@ def extract_cylinders(
         refit_shared: once a cluster's cylinders are found, refit each one whose points the
             others share on the points nearer its surface than theirs (:func:`_refit_shared`;
             noisy clouds: on a ``low_noise`` one :func:`_share_junctions` shares the points).
-        merge_tolerances: ``(angle_deg, radius_tol_m, offset_m, max_gap_m)`` of
-            :func:`merge_collinear`: a fit that those would merge with one found before it is a
-            piece of the same pipe (a cross's run cut in two by the other run, a pipe by an
-            occluder) and does not count toward ``max_cylinders``: the cap bounds the distinct
-            cylinders of a cluster, and a cluster of several pipes touching, each cut in pieces,
-            would otherwise lose its last pipes to it (None: every fit counts).
     """
     cos_min = np.cos(np.radians(normal_angle_deg))
 
@@ -684,10 +676,9 @@ def extract_cylinders(
     taken = np.zeros(len(points), bool)  # points that accepted cylinders took out of the pool
     fits: list[CylinderFit] = []
     failures = 0
-    pieces = 0  # fits that are pieces of one found before them
     # a cluster that yields nothing at the first try is given up (clutter); one with cylinders
     # gets a few more tries for the rest
-    while len(fits) - pieces < max_cylinders and len(free) >= min_inliers and failures < (3 if fits else 2):
+    while len(fits) < max_cylinders and len(free) >= min_inliers and failures < (3 if fits else 2):
         sub = free if len(free) <= sample_size else rng.choice(free, sample_size, replace=False)
         best, score = _best_hypothesis(
             points,
@@ -771,8 +762,6 @@ def extract_cylinders(
                 rms_m=float(np.sqrt(np.mean(res**2))),
             )
         )
-        if merge_tolerances is not None and any(_collinear(g, fits[-1], *merge_tolerances) for g in fits[:-1]):
-            pieces += 1
         taken[free[explained]] = True
         free = free[~explained]
     if refit_shared and not low_noise and len(fits) > 1:

@@ -363,7 +363,6 @@ def parse_scene(
             low_noise=low_noise,
             trim_slice_m=yc.trim_slice_m,
             refit_shared=yc.refit_shared,
-            merge_tolerances=(yc.merge_angle_deg, yc.merge_radius_m, yc.merge_offset_m, yc.merge_gap_m),
         )
         for f in sub:
             fits.append(replace(f, inliers=idx[f.inliers]))

@@ -132,12 +132,7 @@ class CylinderConfig(_Stage):
     without the extent elbows' bends came back; see :func:`perception.cylinders.arc_supported`;
     None, or ``min_arc_deg`` or more = no narrower arc)."""
     max_cylinders: int = Field(6, ge=1)
-    """Per cluster, not counting the pieces of one found before them (those the ``merge_*``
-    tolerances would merge: a cross's run cut in two by the other run): the cap bounds a cluster's
-    distinct cylinders (measured on the ``activepick bench perception`` scenes at 0.19 px: an 11k
-    point cluster of three touching pipes, six cylinders, had lost its last one to the second
-    piece of a cross's run, found now with this seed, not with every one; the other scenes and
-    levels, and the next 20 scenes, unchanged)."""
+    """Per cluster."""
     batches: int = Field(2, ge=1)
     batch_size: int = Field(256, ge=1)
     sample_size: int = Field(600, ge=10)

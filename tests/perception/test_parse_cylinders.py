@@ -300,34 +300,6 @@ def test_junction_refit_cuts_the_partner_out_of_a_run_not_off_a_branch():
     assert out[1] is fits[1]
 
 
-def test_pieces_of_one_pipe_do_not_count_toward_the_cap_on_cylinders():
-    # a 25 mm pipe cut in two by an 8 cm gap (a cross's other run, an occluder) and a smaller
-    # pipe beside it, with room for two cylinders: the second piece used to take the last place
-    rng = np.random.default_rng(10)
-    long_pipe, vp = view_cylinder([0.0, 0.0, 0.9], [1.0, 0, 0], 0.025, 0.4, 0.001, rng)
-    long_pipe = long_pipe[np.abs(long_pipe[:, 0]) > 0.04]
-    short_pipe, _ = view_cylinder([0.0, 0.12, 0.9], [1.0, 0, 0], 0.02, 0.1, 0.001, rng)
-    vox, normals, rays, w = _prepare(np.vstack([long_pipe, short_pipe]), vp)
-
-    def radii(tolerances):
-        fits = extract_cylinders(
-            vox,
-            normals,
-            distance_m=0.005,
-            rng=np.random.default_rng(0),
-            rays=rays,
-            weights=w,
-            **{**PARAMS, "max_cylinders": 2},
-            merge_tolerances=tolerances,
-        )
-        return sorted(f.radius_m for f in fits)
-
-    assert len(radii(None)) == 2 and min(radii(None)) > 0.0235  # the two pieces took both places
-    found = radii((5.0, 0.005, 0.01, 0.15))
-    assert len(found) == 3
-    assert abs(found[0] - 0.02) < 0.001 and all(abs(r - 0.025) < 0.001 for r in found[1:])
-
-
 def test_junction_refit_leaves_a_run_whose_points_at_the_junction_are_its_own():
     """A T's run fitted on its own wall alone: the points inside the branch's volume lie on it, so
     leaving them out would only lose evidence, and the fit stands (on a fat elbow's arm, refitting
