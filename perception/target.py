@@ -84,14 +84,12 @@ def _open_sides(template, pose: np.ndarray):
     T = np.asarray(pose, float)
     for i, n in enumerate(nodes):
         for j, m in enumerate(nodes):
-            if j == i or interior_junction(m, n) is None:
+            at = interior_junction(m, n) if j != i else None  # where n's axis meets m's, along m's
+            if at is None:
                 continue  # n does not end in m's middle
             a_n, c_n = T[:3, :3] @ n.axis, T[:3, :3] @ n.center + T[:3, 3]
             a_m, c_m = T[:3, :3] @ m.axis, T[:3, :3] @ m.center + T[:3, 3]
-            w = c_n - c_m
-            c = float(a_m @ a_n)
-            junction = c_m + float((w @ a_m - c * (w @ a_n)) / (1.0 - c * c)) * a_m  # where n's axis meets m's
-            yield c_n, a_n, n.radius_m, n.length_m, c_m, a_m, m.radius_m, 2 * junction - c_n
+            yield c_n, a_n, n.radius_m, n.length_m, c_m, a_m, m.radius_m, 2 * (c_m + at * a_m) - c_n
 
 
 def look_alike_axes(template, pose: np.ndarray, spacing_m: float) -> np.ndarray:
