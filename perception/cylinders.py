@@ -330,6 +330,7 @@ def narrow_duplicates(fits: list[CylinderFit], points: np.ndarray, min_arc_deg: 
 
 
 _OFF_SURFACE_BANDS = 0.4  # see _consistent_extent
+_STEP_BANDS = 0.8  # see _residual_step
 _COS_TANGENT = np.cos(np.radians(60.0))
 _ARC_GAP_SPACINGS = 2.0  # neighbouring voxel centroids on a surface are up to ~1.5 voxel edges apart
 # _refit_shared: a cylinder is refitted when the points it lost to the others and won from them
@@ -529,6 +530,32 @@ def _consistent_extent(t, outward, distance_m, slice_m, min_per_slice=8):
     return lo + starts[k] * slice_m, lo + ends[k] * slice_m
 
 
+def _residual_step(t, outward, distance_m, slice_m, min_per_slice=8):
+    """Where along the axis the residuals of a fit step from one surface to another.
+
+    One cylinder fitted over two coaxial ones of different radii (a cup stacked on a can) lies
+    outside one and inside the other, tilted to split the difference: its slice means run as a
+    sawtooth that jumps where the objects meet (measured on mOSD test40, a 41 mm can under a
+    55 mm one: -4.3 to +4.2 mm across one slice, for a 5 mm band). A single cylinder's slice
+    means change smoothly, by the tilt of its axis or the gradual bend of an elbow (see
+    :func:`_consistent_extent`), so a jump of ``_STEP_BANDS`` bands between neighbouring slices
+    (with ``min_per_slice`` points or more; emptier ones between are skipped) marks two
+    surfaces, and the cut between them. None when there is no such step.
+    """
+    lo, hi = float(t.min()), float(t.max())
+    nb = int((hi - lo) // slice_m) + 1
+    b = np.minimum(((t - lo) / slice_m).astype(np.int64), nb - 1)
+    n = np.bincount(b, minlength=nb)
+    full = np.flatnonzero(n >= min_per_slice)
+    if len(full) < 4:
+        return None
+    mean = np.bincount(b, weights=outward, minlength=nb)[full] / n[full]
+    k = int(np.argmax(np.abs(np.diff(mean))))
+    if abs(mean[k + 1] - mean[k]) <= _STEP_BANDS * distance_m:
+        return None
+    return lo + slice_m * 0.5 * (full[k] + 1 + full[k + 1])  # middle of the slices between the two
+
+
 def _make_fit(points, rays, weights, idx, c, a, r, loss_scale_m, spacing_m=0.0):
     """Refine on ``idx`` and describe the result (extent, arc, rms)."""
     c, a, r, rms = refine_cylinder(
@@ -626,6 +653,7 @@ def extract_cylinders(
     point_spacing_m: float = 0.0,
     low_noise: bool = False,
     trim_slice_m: float = 0.01,
+    split_radius_m: float = 0.005,
     refit_shared: bool = True,
     narrow_arc_deg: float | None = None,
 ) -> list[CylinderFit]:
@@ -662,7 +690,9 @@ def extract_cylinders(
             spurious cylinders and the latter stretches cylinders over the wide inlier bands.
         trim_slice_m: ends of a fit whose slices of this length along the axis lie off its
             surface on average are cut off and the rest refitted (:func:`_consistent_extent`;
-            0 = never).
+            0 = never); and a fit spanning two coaxial cylinders (a cup stacked on a can) is cut
+            where its residuals step, when its sides' radii differ by more than ``split_radius_m``
+            (pieces closer in radius are one pipe: :func:`merge_collinear` would join them).
         refit_shared: once a cluster's cylinders are found, refit each one whose points the
             others share on the points nearer its surface than theirs (:func:`_refit_shared`;
             noisy clouds: on a ``low_noise`` one :func:`_share_junctions` shares the points).
@@ -671,6 +701,22 @@ def extract_cylinders(
 
     def refit(cand: np.ndarray, cap: int, c, a, r):
         return _refine_on(points, rays, weights, cand, cap, c, a, r, distance_m, rng)
+
+    def _stacked_window(idx, t_idx, out, c, a, r):
+        """The larger side's window when the fit spans two coaxial cylinders whose radii differ
+        by more than ``split_radius_m`` (:func:`_residual_step`); the other side stays in the
+        pool for the next fit. Sides closer in radius are one pipe with a disturbance."""
+        cut = _residual_step(t_idx, out, distance_m, trim_slice_m)
+        if cut is None:
+            return None
+        below = t_idx < cut
+        if min(below.sum(), (~below).sum()) < min_inliers:
+            return None
+        r_below = refit(idx[below], refine_points, c, a, r)[2]
+        r_above = refit(idx[~below], refine_points, c, a, r)[2]
+        if abs(r_below - r_above) <= split_radius_m:
+            return None
+        return (float(t_idx.min()), cut) if below.sum() >= (~below).sum() else (cut, float(t_idx.max()))
 
     free = np.arange(len(points))
     taken = np.zeros(len(points), bool)  # points that accepted cylinders took out of the pool
@@ -717,7 +763,11 @@ def extract_cylinders(
             out = -_ray_residuals(points[idx], rays[idx], c, a, r)
         else:
             out = _radial_residuals(points[idx], c, a, r)
-        win = _consistent_extent(t_idx, out, distance_m, trim_slice_m) if trim_slice_m > 0 else None
+        win = None
+        if trim_slice_m > 0:
+            win = _consistent_extent(t_idx, out, distance_m, trim_slice_m)
+            if win is None:
+                win = _stacked_window(idx, t_idx, out, c, a, r)
         if win is not None:
             # refit on the consistent part alone, then take the inliers inside it
             c, a, r = refit(idx[(t_idx >= win[0]) & (t_idx <= win[1])], refine_points, c, a, r)

@@ -362,6 +362,7 @@ def parse_scene(
             point_spacing_m=cfg.voxel.voxel_m,
             low_noise=low_noise,
             trim_slice_m=yc.trim_slice_m,
+            split_radius_m=yc.merge_radius_m,
             refit_shared=yc.refit_shared,
         )
         for f in sub:

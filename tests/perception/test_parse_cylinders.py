@@ -385,3 +385,48 @@ def test_hypotheses_are_scored_without_the_points_their_sensor_could_not_see():
     assert blind > 0.95 * len(pts)
     assert 0.4 * len(pts) < seen < 0.7 * len(pts)
     assert abs(best[2] - r) < 0.001 and _angle_deg(best[1], a) < 1.0
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_cup_stacked_on_a_can_is_two_cylinders(seed):
+    # coaxial 35 and 45 mm cylinders end to end, standing, seen from above at 35 degrees (mOSD
+    # test40 holds such a stack): one 221 mm cylinder of 45 mm fits both within the 5 mm band,
+    # tilted between them, unless it is cut where its residuals step
+    rng = np.random.default_rng(seed)
+    axis = np.array([0.0, 0.82, 0.57]) / np.linalg.norm([0.0, 0.82, 0.57])
+    c0 = np.array([-0.08, 0.0, 0.7])
+    small, vp = view_cylinder(c0 - 0.05 * axis, axis, 0.035, 0.1, 0.001, rng)
+    big, _ = view_cylinder(c0 + 0.06 * axis, axis, 0.045, 0.12, 0.001, rng)
+    vox, normals, rays, w = _prepare(np.vstack([small, big]), vp)
+    params = dict(PARAMS, radius_max_m=0.15, pair_max_distance_m=0.15)
+
+    def fits(split_radius_m):
+        return extract_cylinders(
+            vox,
+            normals,
+            distance_m=0.005,
+            rng=np.random.default_rng(seed),
+            rays=rays,
+            weights=w,
+            split_radius_m=split_radius_m,
+            **params,
+        )
+
+    assert len(fits(1.0)) == 1  # the effect the cut removes is real
+    found = sorted(fits(0.005), key=lambda f: f.radius_m)
+    assert len(found) == 2
+    for f, r, length in zip(found, (0.035, 0.045), (0.1, 0.12), strict=True):
+        assert abs(f.radius_m - r) < 0.001 and abs(f.length_m - length) < 0.01
+        assert _angle_deg(f.axis, axis) < 1.0
+
+
+def test_one_long_cylinder_is_not_cut():
+    rng = np.random.default_rng(4)
+    axis = np.array([0.0, 0.82, 0.57]) / np.linalg.norm([0.0, 0.82, 0.57])
+    pts, vp = view_cylinder([-0.08, 0.0, 0.7], axis, 0.045, 0.22, 0.001, rng)
+    vox, normals, rays, w = _prepare(pts, vp)
+    params = dict(PARAMS, radius_max_m=0.15, pair_max_distance_m=0.15)
+    found = extract_cylinders(
+        vox, normals, distance_m=0.005, rng=np.random.default_rng(0), rays=rays, weights=w, **params
+    )
+    assert len(found) == 1 and abs(found[0].length_m - 0.22) < 0.01 and abs(found[0].radius_m - 0.045) < 0.001

@@ -68,6 +68,6 @@ def test_mosd_cylindric_objects_each_get_a_cylinder(shared_data):
             results.append(best)
     results = np.array(results)
     assert len(results) == 15
-    # measured: 13 of 15 objects; the two misses are two small cans side by side in test40 that
-    # one larger cylinder spans
-    assert (results >= 0.8).sum() >= 13
+    # measured: 0.98-1.0 on every object (test40's stacked pair included, cut apart where the
+    # residuals of one cylinder over both step)
+    assert (results >= 0.8).all(), results.round(2)
