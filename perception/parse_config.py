@@ -131,8 +131,12 @@ class CylinderConfig(_Stage):
     along 70-80 degrees found, false cylinders unchanged; without the plane test table borders,
     without the extent elbows' bends came back; see :func:`perception.cylinders.arc_supported`;
     None, or ``min_arc_deg`` or more = no narrower arc)."""
-    max_cylinders: int = Field(6, ge=1)
-    """Per cluster."""
+    max_cylinders: int = Field(8, ge=1)
+    """Per cluster: a pile of touching pipes is one cluster (measured on the ``activepick bench
+    perception`` scenes: 6 -> 8 found the last arm of clusters of 3-4 pipes, cylinders found 94.4 ->
+    95.1 % at 0.19 px; on the next 20 scenes (``--seed 100``) 96.3 -> 97.1 % and 94.1 -> 95.6 %
+    at 0.16 and 0.19 px, the T 95 -> 100 % and 80 -> 85 %; false ones unchanged; 12 gave the
+    same with more false ones at 0.3 px)."""
     batches: int = Field(2, ge=1)
     batch_size: int = Field(256, ge=1)
     sample_size: int = Field(600, ge=10)
