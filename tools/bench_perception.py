@@ -186,6 +186,7 @@ def _synthetic(args, template) -> dict:
             "wrong_objects": 0,
             "parse_s": [],
             "points": [],
+            "by_kind": {},
         }
         for s in args.levels
     }
@@ -205,16 +206,19 @@ def _synthetic(args, template) -> dict:
             st["points"].append(len(P))
             truth = _true_cylinders(scene, P, L, args.min_visible)
             used = set()
-            for _, _, c, visible in truth:
+            for _, kind, c, visible in truth:
                 hit = [f for f in sm.cylinders if _matches(f, c)]
                 used |= {f.id for f in hit}
                 if visible:
                     st["visible"] += 1
+                    mine = st["by_kind"].setdefault(kind, {"visible": 0, "axis_err": []})
+                    mine["visible"] += 1
                     if hit:
                         st["found"] += 1
                         best = min(hit, key=lambda f: abs(f.radius_m - c.radius_m))
                         st["radius_err"].append(abs(best.radius_m - c.radius_m))
                         st["axis_err"].append(_angle_deg(best.axis, c.axis))
+                        mine["axis_err"].append(st["axis_err"][-1])
             st["false"] += sum(1 for f in sm.cylinders if f.id not in used)
             det_truth = _detection_truth(sm, L, dets)
             st["t_scenes"] += 1
@@ -249,6 +253,15 @@ def _synthetic(args, template) -> dict:
                 "p90": _pct(np.array(st["radius_err"]) * 1e3, 90),
             },
             "axis_error_deg": {"median": _pct(st["axis_err"], 50), "p90": _pct(st["axis_err"], 90)},
+            # where the misses and the axis tail are: a pipe kind's cylinders (an elbow's two arms)
+            "by_kind": {
+                kind: {
+                    "visible_cylinders": k["visible"],
+                    "found_rate": len(k["axis_err"]) / k["visible"],
+                    "axis_error_deg": {"median": _pct(k["axis_err"], 50), "p90": _pct(k["axis_err"], 90)},
+                }
+                for kind, k in sorted(st["by_kind"].items())
+            },
             "tee_detection_rate": st["t_hits"] / max(st["t_scenes"], 1),
             "tee_detected_any_pose_rate": len(st["pose_t"]) / max(st["t_scenes"], 1),
             "tee_pose_error": {
