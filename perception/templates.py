@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -235,6 +236,7 @@ def detect(
     *,
     one_sided: bool = False,
     viewpoint: np.ndarray | None = None,
+    accept: Callable[[Detection], bool] | None = None,
 ) -> list[Detection]:
     """Every detection of ``template`` in the scene (Algorithm 1 per object, then across objects), best first.
 
@@ -253,6 +255,9 @@ def detect(
         one_sided: keep every one-sided match (see :func:`perception.matching.match_graph`).
         viewpoint: the cloud's sensor positions as given to :func:`perception.parse_scene`
             ((3,) or one per input point), to test one-sided matches against the views.
+        accept: the caller's test of a match (e.g. against space seen free), applied while
+            matching: a refuted match leaves its cylinders to the next best one, where a
+            filter applied afterwards would lose them both.
 
     Raises:
         TemplateError: when ``viewpoint`` is neither (3,) nor one row per input point.
@@ -289,7 +294,14 @@ def detect(
             return not _hidden_side_contradicted(template, d, nodes, cache["views"], scene_model)
 
     return match_objects(
-        template.graph, graphs, cfg, rng, template.name, one_sided=one_sided or check is not None, check_one_sided=check
+        template.graph,
+        graphs,
+        cfg,
+        rng,
+        template.name,
+        one_sided=one_sided or check is not None,
+        check_one_sided=check,
+        accept=accept,
     )
 
 

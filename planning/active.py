@@ -385,15 +385,15 @@ class ActivePerception:
         # one-sided matches are kept (completeness counts their hidden side half): the free-space check
         # below tells a T seen on one side of its junction from an elbow, and NBV aims at the rest
         match = MatchConfig(radius_tol_m=self.cfg.match_radius_tol_m)
-        detections = detect(self.template, scene, match, self.cfg.seed, one_sided=True)
+
+        def accept(d) -> bool:
+            return self._consistent_with_free_space(d) and not goes_on_through(self.template, d, scene)
+
+        detections = detect(self.template, scene, match, self.cfg.seed, one_sided=True, accept=accept)
         # a part seen past a junction in the points, too little for a fit, counts whole: with the
         # pose known, half the points a free fit needs show the surface is there
         min_points = self.parse_config.cylinders.min_inliers // 2
-        detections = [
-            seen_across_junctions(self.template, d, scene, min_points)
-            for d in detections
-            if self._consistent_with_free_space(d) and not goes_on_through(self.template, d, scene)
-        ]
+        detections = [seen_across_junctions(self.template, d, scene, min_points) for d in detections]
         scene = scene.with_detections(detections, time.perf_counter() - t0)
         times["detect"] = self._timed("detect", t0)
         best = max(detections, key=lambda d: (d.completeness, d.score), default=None)

@@ -303,3 +303,26 @@ def test_a_branch_seen_reaching_past_its_runs_axis_is_no_tees_branch():
     assert match_graph(tpl, build_graph([run, branch(-1.0 * r)]), CFG, np.random.default_rng(0)) == []
     elbow = build_graph(_elbow(reach_radii=1.0))
     assert match_graph(tpl, elbow, CFG, np.random.default_rng(0), one_sided=True) == []
+
+
+def test_a_match_the_caller_refutes_leaves_its_parts_to_the_other_assignment():
+    # the run seen from the junction out to one end, as long as the branch: either part may be
+    # either template node; the caller's check (in the loop: space seen free) tells them apart
+    tpl = _tee()
+    T_true = _pose(_rot([0.3, 0.2, 0.9], 0.4), [0.3, 0.1, -0.2])
+    nodes = _transform_nodes(tpl, T_true)
+    run, seen = nodes[0], 0.085
+    nodes[0] = Node(run.cylinder_id, run.radius_m, seen, run.center + (0.025 + seen / 2) * run.axis, run.axis)
+    graph = [(0, build_graph(nodes))]
+
+    def best(refuted):
+        accept = lambda d: refuted not in d.matches  # noqa: E731
+        dets = match_objects(tpl, graph, CFG, np.random.default_rng(0), "tee", one_sided=True, accept=accept)
+        assert len(dets) == 1
+        return dets[0]
+
+    assert sorted(best(refuted=(0, 10)).matches) == [(0, 11), (1, 10)]  # the template's run on the branch
+    right = best(refuted=(0, 11))
+    assert sorted(right.matches) == [(0, 10), (1, 11)]
+    dt, dr = _errors(right.pose, T_true, right.symmetric_poses)
+    assert dt < 1e-6 and dr < 1e-4
