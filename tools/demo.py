@@ -145,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
     first = default_first_view(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
     # a T thin enough for the Cyton's 30 mm gripper stroke, long enough to tell from a cross, and
     # not pinned under other pipes or against a wall (the truth is checked for a possible pick)
+    stage("scene", "dropping pipes into the box until the T is partly hidden and the arm could pick it ...")
     hidden = hidden_target_scene(
         args.seed,
         first.T_base_camera,
@@ -163,7 +164,9 @@ def run(args: argparse.Namespace) -> int:
         "time_s": time.perf_counter() - t0,
     }
     stage(
-        "scene", f"{len(scene.objects)} pipes, the T {100 * hidden.visible_fraction:.0f}% visible from the first view"
+        "scene",
+        f"{len(scene.objects)} pipes, the T {100 * hidden.visible_fraction:.0f}% visible from the first view "
+        f"({hidden.tries} scenes drawn)",
     )
     arm.move_to(first.q)
     camera = _Recorder(rig.camera(scene.meshes(), noise=NoiseConfig(model="blensor", sigma_px=0.1)))
