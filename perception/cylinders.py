@@ -702,7 +702,7 @@ def extract_cylinders(
     def refit(cand: np.ndarray, cap: int, c, a, r):
         return _refine_on(points, rays, weights, cand, cap, c, a, r, distance_m, rng)
 
-    def _stacked_window(idx, t_idx, out, c, a, r):
+    def stacked_window(idx, t_idx, out, c, a, r):
         """The larger side's window when the fit spans two coaxial cylinders whose radii differ
         by more than ``split_radius_m`` (:func:`_residual_step`); the other side stays in the
         pool for the next fit. Sides closer in radius are one pipe with a disturbance."""
@@ -710,13 +710,14 @@ def extract_cylinders(
         if cut is None:
             return None
         below = t_idx < cut
-        if min(below.sum(), (~below).sum()) < min_inliers:
+        n_below = int(below.sum())
+        if min(n_below, len(idx) - n_below) < min_inliers:
             return None
         r_below = refit(idx[below], refine_points, c, a, r)[2]
         r_above = refit(idx[~below], refine_points, c, a, r)[2]
         if abs(r_below - r_above) <= split_radius_m:
             return None
-        return (float(t_idx.min()), cut) if below.sum() >= (~below).sum() else (cut, float(t_idx.max()))
+        return (float(t_idx.min()), cut) if 2 * n_below >= len(idx) else (cut, float(t_idx.max()))
 
     free = np.arange(len(points))
     taken = np.zeros(len(points), bool)  # points that accepted cylinders took out of the pool
@@ -767,7 +768,7 @@ def extract_cylinders(
         if trim_slice_m > 0:
             win = _consistent_extent(t_idx, out, distance_m, trim_slice_m)
             if win is None:
-                win = _stacked_window(idx, t_idx, out, c, a, r)
+                win = stacked_window(idx, t_idx, out, c, a, r)
         if win is not None:
             # refit on the consistent part alone, then take the inliers inside it
             c, a, r = refit(idx[(t_idx >= win[0]) & (t_idx <= win[1])], refine_points, c, a, r)

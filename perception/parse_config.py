@@ -193,8 +193,8 @@ class MatchConfig(_Stage):
     """Template-graph matching (Algorithm 1)."""
 
     radius_tol_m: float = Field(0.003, gt=0)
-    """Nodes are similar when their radii differ by less than this (three times the fitted radius
-    error's p90 at 0.3 px; 5 mm took a 29 mm elbow's arm for a 25 mm T's run, measured on the
+    """Nodes are similar when their radii differ by less than this (over three times the fitted
+    radius error's p90 at 0.3 px; 5 mm took a 29 mm elbow's arm for a 25 mm T's run, measured on the
     ``activepick bench perception --seed 100`` scenes at 0.19 px: T found 85 -> 90 %, one T on
     an elbow -> none; the default scenes unchanged) ..."""
     length_tol_m: float = Field(0.05, ge=0)

@@ -383,7 +383,8 @@ class ActivePerception:
         times["parse"] = self._timed("parse", t0)
         t0 = time.perf_counter()
         # one-sided matches are kept (completeness counts their hidden side half): the free-space check
-        # below tells a T seen on one side of its junction from an elbow, and NBV aims at the rest
+        # tells a T seen on one side of its junction from an elbow, and NBV aims at the rest. The
+        # checks run inside the matcher: a refuted match leaves its cylinders to the next one
         match = MatchConfig(radius_tol_m=self.cfg.match_radius_tol_m)
 
         def accept(d) -> bool:
