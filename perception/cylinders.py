@@ -338,6 +338,7 @@ _ARC_GAP_SPACINGS = 2.0  # neighbouring voxel centroids on a surface are up to ~
 _REFIT_CHANGE = 0.1
 _REFIT_POINTS = 1500
 _REFIT_ITERATIONS = 4
+_PARTNER_SE = 1.0  # see refit_at_junctions
 
 
 def _radial_residuals(points, c, a, r):
@@ -1030,10 +1031,13 @@ def refit_at_junctions(
         # fat elbow's arm, fitted right through the bend, of which the partner's volume holds
         # more than half: 0.5 -> 2.9 degrees at 0.3 px). They are the partner's when they lie
         # outside the refitted surface, in front of it as the camera sees them (its own wall
-        # would be hidden behind its front), by three standard errors of their mean
+        # would be hidden behind its front), by a standard error of their mean (measured on the
+        # bench's elbows at 0.19 px: the refits whose left-out points lay 1-3 errors outside were
+        # all nearer the true axis, 1.2-2.0 -> 0.2-1.4 degrees; those with the points inside, a
+        # fat elbow's own wall, mostly farther)
         outward = -res if rays is not None else res
         se = np.std(outward[~inside]) / np.sqrt(inside.sum())
-        if outward[inside].mean() <= 3.0 * se:
+        if outward[inside].mean() <= _PARTNER_SE * se:
             continue
         t = (p - c) @ a
         lo, hi = float(t.min()), float(t.max())

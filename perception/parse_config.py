@@ -159,7 +159,10 @@ class CylinderConfig(_Stage):
     wall: a fat elbow's arm, fitted through the bend, turned 0.5 -> 2.9 degrees on what the
     partner's volume left of it; measured at 0.3 px: axis p90 1.58 -> 1.48 degrees, found 84.4 ->
     85.1 %, false 0.50 -> 0.45 a scene; p90 0.32 -> 0.38 and 0.59 -> 0.66 degree at 0.1 and 0.16
-    px, medians unchanged or lower)."""
+    px, medians unchanged or lower). Outside by one standard error of their mean, not three
+    (measured on 40 scenes: axis p90 0.66 -> 0.60 and 1.08 -> 0.94 degree at 0.16 and 0.19 px,
+    unchanged at 0, 0.1 and 0.3 px; on the ``--seed 100`` and ``200`` scenes 2.27 -> 2.08 and
+    1.63 -> 1.53 degrees at 0.3 px, the rest within 0.01 degree and one cylinder)."""
     pair_max_distance_m: float = Field(0.08, gt=0)
     max_gap_m: float = Field(0.025, gt=0)
     """Inliers further apart than this along the axis are different cylinders."""
