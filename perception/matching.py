@@ -573,7 +573,7 @@ def _search(
     max_detections: int,
     spans_objects: bool = False,
     check_one_sided: Callable[[Detection], bool] | None = None,
-    accept: Callable[[Detection], bool] | None = None,
+    review: Callable[[Detection], Detection | None] | None = None,
 ) -> list[Detection]:
     """Repeated Algorithm 1 from the scene nodes ``grow_from``, detections on disjoint nodes.
 
@@ -582,7 +582,7 @@ def _search(
     (:func:`_extend`). ``used`` holds the nodes of detections so far and is updated.
     ``spans_objects``: keep only matches over several objects. ``check_one_sided``: a one-sided
     match competes only if this accepts it (so one it refutes leaves its nodes to another match);
-    ``accept``: the same for every match.
+    ``review``: every match competes as this returns it, or not at all when it returns None.
     """
     detections: list[Detection] = []
     n_t = len(template)
@@ -624,15 +624,18 @@ def _search(
             if spans_objects and len({objects[m] for p in match.values() for m in p.members}) < 2:
                 continue
             completeness = (len(match) - 0.5 * len(half)) / n_t
-            if best is not None and (completeness, score) <= (best.completeness, best.score):
+            # the checks cost more than the match: only a would-be best one pays for them (a review
+            # may count a one-sided part whole)
+            ceiling = completeness + (0.5 * len(half) / n_t if review is not None else 0.0)
+            if best is not None and (ceiling, score) <= (best.completeness, best.score):
                 continue
             det = _detection(template_name, match, nodes, objects, T, others, score, completeness, half)
-            # the checks cost more than the match: only a would-be best one pays for them
             if half and check_one_sided is not None and not check_one_sided(det):
                 continue
-            if accept is not None and not accept(det):
+            if review is not None and (det := review(det)) is None:
                 continue
-            best, best_match = det, match
+            if best is None or (det.completeness, det.score) > (best.completeness, best.score):
+                best, best_match = det, match
         if best is None or best.completeness < cfg.min_completeness:
             break
         detections.append(best)
@@ -686,7 +689,7 @@ def match_objects(
     *,
     one_sided: bool = False,
     check_one_sided: Callable[[Detection], bool] | None = None,
-    accept: Callable[[Detection], bool] | None = None,
+    review: Callable[[Detection], Detection | None] | None = None,
 ) -> list[Detection]:
     """Detections in a scene of several objects: within each object first, then across objects.
 
@@ -702,9 +705,11 @@ def match_objects(
         one_sided: see :func:`match_graph`.
         check_one_sided: with ``one_sided``, a one-sided match is kept only if this accepts it
             (e.g. no view saw through its hidden side); a refuted one leaves its nodes to others.
-        accept: every match is kept only if this accepts it, likewise (e.g. the caller's checks
-            against the space seen free): a wrong assignment of look-alike parts (a T's run and
-            branch seen equally long) that it refutes leaves the parts to the right one.
+        review: every match competes as this returns it (e.g. with a one-sided part the points
+            confirm counted whole), or not at all when it returns None (e.g. refuted by the space
+            seen free), likewise: of two assignments of look-alike parts (a T's run and branch
+            seen equally long) the right one wins, where a review applied afterwards would see
+            only the one the matcher preferred.
 
     Returns:
         Detections, best first (completeness, then score).
@@ -727,7 +732,7 @@ def match_objects(
             one_sided,
             cfg.max_per_object,
             check_one_sided=check_one_sided,
-            accept=accept,
+            review=review,
         )
     rest = [i for i in range(len(nodes)) if i not in used]
     if len({objects[i] for i in rest}) > 1:
@@ -744,6 +749,6 @@ def match_objects(
             cfg.max_per_object * len(graphs),
             spans_objects=True,
             check_one_sided=check_one_sided,
-            accept=accept,
+            review=review,
         )
     return sorted(found, key=lambda d: (-d.completeness, -d.score))

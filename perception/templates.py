@@ -236,7 +236,7 @@ def detect(
     *,
     one_sided: bool = False,
     viewpoint: np.ndarray | None = None,
-    accept: Callable[[Detection], bool] | None = None,
+    review: Callable[[Detection], Detection | None] | None = None,
 ) -> list[Detection]:
     """Every detection of ``template`` in the scene (Algorithm 1 per object, then across objects), best first.
 
@@ -255,9 +255,8 @@ def detect(
         one_sided: keep every one-sided match (see :func:`perception.matching.match_graph`).
         viewpoint: the cloud's sensor positions as given to :func:`perception.parse_scene`
             ((3,) or one per input point), to test one-sided matches against the views.
-        accept: the caller's test of a match (e.g. against space seen free), applied while
-            matching: a refuted match leaves its cylinders to the next best one, where a
-            filter applied afterwards would lose them both.
+        review: the caller's review of each match while matching: the detection as it sees
+            it, or None to refute it (see :func:`perception.matching.match_objects`).
 
     Raises:
         TemplateError: when ``viewpoint`` is neither (3,) nor one row per input point.
@@ -301,7 +300,7 @@ def detect(
         template.name,
         one_sided=one_sided or check is not None,
         check_one_sided=check,
-        accept=accept,
+        review=review,
     )
 
 

@@ -383,18 +383,20 @@ class ActivePerception:
         times["parse"] = self._timed("parse", t0)
         t0 = time.perf_counter()
         # one-sided matches are kept (completeness counts their hidden side half): the free-space check
-        # tells a T seen on one side of its junction from an elbow, and NBV aims at the rest. The
-        # checks run inside the matcher: a refuted match leaves its cylinders to the next one
+        # tells a T seen on one side of its junction from an elbow, and NBV aims at the rest. A
+        # part seen past a junction in the points, too little for a fit, counts whole: with the
+        # pose known, half the points a free fit needs show the surface is there. The review runs
+        # inside the matcher, so that of a T's run and branch seen equally long the right
+        # assignment wins
         match = MatchConfig(radius_tol_m=self.cfg.match_radius_tol_m)
-
-        def accept(d) -> bool:
-            return self._consistent_with_free_space(d) and not goes_on_through(self.template, d, scene)
-
-        detections = detect(self.template, scene, match, self.cfg.seed, one_sided=True, accept=accept)
-        # a part seen past a junction in the points, too little for a fit, counts whole: with the
-        # pose known, half the points a free fit needs show the surface is there
         min_points = self.parse_config.cylinders.min_inliers // 2
-        detections = [seen_across_junctions(self.template, d, scene, min_points) for d in detections]
+
+        def review(d):
+            if not self._consistent_with_free_space(d) or goes_on_through(self.template, d, scene):
+                return None
+            return seen_across_junctions(self.template, d, scene, min_points)
+
+        detections = detect(self.template, scene, match, self.cfg.seed, one_sided=True, review=review)
         scene = scene.with_detections(detections, time.perf_counter() - t0)
         times["detect"] = self._timed("detect", t0)
         best = max(detections, key=lambda d: (d.completeness, d.score), default=None)

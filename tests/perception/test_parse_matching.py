@@ -305,24 +305,31 @@ def test_a_branch_seen_reaching_past_its_runs_axis_is_no_tees_branch():
     assert match_graph(tpl, elbow, CFG, np.random.default_rng(0), one_sided=True) == []
 
 
-def test_a_match_the_caller_refutes_leaves_its_parts_to_the_other_assignment():
+def test_the_callers_review_of_each_match_picks_between_look_alike_assignments():
     # the run seen from the junction out to one end, as long as the branch: either part may be
-    # either template node; the caller's check (in the loop: space seen free) tells them apart
+    # either template node; the caller's review (in the loop: space seen free, and points past
+    # the junction) tells them apart, whichever the matcher would have preferred
+    from dataclasses import replace
+
     tpl = _tee()
     T_true = _pose(_rot([0.3, 0.2, 0.9], 0.4), [0.3, 0.1, -0.2])
     nodes = _transform_nodes(tpl, T_true)
     run, seen = nodes[0], 0.085
     nodes[0] = Node(run.cylinder_id, run.radius_m, seen, run.center + (0.025 + seen / 2) * run.axis, run.axis)
     graph = [(0, build_graph(nodes))]
+    right = [(0, 10), (1, 11)]
 
-    def best(refuted):
-        accept = lambda d: refuted not in d.matches  # noqa: E731
-        dets = match_objects(tpl, graph, CFG, np.random.default_rng(0), "tee", one_sided=True, accept=accept)
+    def best(review):
+        dets = match_objects(tpl, graph, CFG, np.random.default_rng(0), "tee", one_sided=True, review=review)
         assert len(dets) == 1
         return dets[0]
 
-    assert sorted(best(refuted=(0, 10)).matches) == [(0, 11), (1, 10)]  # the template's run on the branch
-    right = best(refuted=(0, 11))
-    assert sorted(right.matches) == [(0, 10), (1, 11)]
-    dt, dr = _errors(right.pose, T_true, right.symmetric_poses)
+    # refuted: the other assignment wins, either way round
+    assert sorted(best(lambda d: None if (0, 10) in d.matches else d).matches) == [(0, 11), (1, 10)]
+    d = best(lambda d: None if (0, 11) in d.matches else d)
+    assert sorted(d.matches) == right and d.completeness == 0.75
+    dt, dr = _errors(d.pose, T_true, d.symmetric_poses)
     assert dt < 1e-6 and dr < 1e-4
+    # revised: the right one's hidden side confirmed (counted whole) beats the other's score
+    whole = best(lambda d: replace(d, completeness=1.0, one_sided=()) if sorted(d.matches) == right else d)
+    assert sorted(whole.matches) == right and whole.completeness == 1.0
