@@ -135,6 +135,18 @@ def test_wrong_radius_is_not_matched():
     assert match_graph(tpl, fat, CFG, np.random.default_rng(0), "tee") == []
 
 
+def test_a_part_4mm_fatter_than_the_template_is_not_matched():
+    # a 29 mm elbow arm meeting a 25 mm pipe as a T's branch would (seen on the bench at 0.19 px):
+    # the fits' radii err by under 1 mm (p90 at 0.3 px), so 4 mm is another pipe
+    tpl = _tee(r=0.025)
+    nodes = list(_tee(r=0.025).nodes)
+    nodes[0] = Node(nodes[0].cylinder_id, 0.029, nodes[0].length_m, nodes[0].center, nodes[0].axis)
+    scene = build_graph(nodes)
+    assert match_graph(tpl, scene, CFG, np.random.default_rng(0), "tee") == []
+    loose = MatchConfig(radius_tol_m=0.005)
+    assert match_graph(tpl, scene, loose, np.random.default_rng(0), "tee") != []  # the case is real
+
+
 def test_two_tees_in_one_object_give_two_detections():
     tpl = _tee()
     T1 = _pose(np.eye(3), [0, 0, 0])
