@@ -28,6 +28,10 @@ PARAMS = dict(
 )
 
 
+# cups and cans, larger than pipes (as the mOSD benchmark's parse configuration)
+HOUSEHOLD = dict(PARAMS, radius_max_m=0.15, pair_max_distance_m=0.15)
+
+
 def _angle_deg(a, b):
     return np.degrees(np.arccos(np.clip(abs(a @ b), 0, 1)))
 
@@ -398,7 +402,6 @@ def test_a_cup_stacked_on_a_can_is_two_cylinders(seed):
     small, vp = view_cylinder(c0 - 0.05 * axis, axis, 0.035, 0.1, 0.001, rng)
     big, _ = view_cylinder(c0 + 0.06 * axis, axis, 0.045, 0.12, 0.001, rng)
     vox, normals, rays, w = _prepare(np.vstack([small, big]), vp)
-    params = dict(PARAMS, radius_max_m=0.15, pair_max_distance_m=0.15)
 
     def fits(split_radius_m):
         return extract_cylinders(
@@ -409,7 +412,7 @@ def test_a_cup_stacked_on_a_can_is_two_cylinders(seed):
             rays=rays,
             weights=w,
             split_radius_m=split_radius_m,
-            **params,
+            **HOUSEHOLD,
         )
 
     assert len(fits(1.0)) == 1  # the effect the cut removes is real
@@ -425,8 +428,7 @@ def test_one_long_cylinder_is_not_cut():
     axis = np.array([0.0, 0.82, 0.57]) / np.linalg.norm([0.0, 0.82, 0.57])
     pts, vp = view_cylinder([-0.08, 0.0, 0.7], axis, 0.045, 0.22, 0.001, rng)
     vox, normals, rays, w = _prepare(pts, vp)
-    params = dict(PARAMS, radius_max_m=0.15, pair_max_distance_m=0.15)
     found = extract_cylinders(
-        vox, normals, distance_m=0.005, rng=np.random.default_rng(0), rays=rays, weights=w, **params
+        vox, normals, distance_m=0.005, rng=np.random.default_rng(0), rays=rays, weights=w, **HOUSEHOLD
     )
     assert len(found) == 1 and abs(found[0].length_m - 0.22) < 0.01 and abs(found[0].radius_m - 0.045) < 0.001
