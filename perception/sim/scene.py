@@ -266,6 +266,11 @@ class _Pile:
         self.manager.registerObjects(self._objs)
         self.manager.setup()
         self._meshes = [_transform_mesh(*_box_mesh(cfg), T_base_box)]
+        # bounding boxes of the floor, each wall and each object: a point farther than the
+        # support tolerance from all of them needs no (costly) distance query
+        parts = [_transform_mesh(*_cuboid_mesh(size, c), T_base_box)[0] for size, c in _box_parts(cfg)]
+        self._lo = np.array([v.min(axis=0) for v in parts])
+        self._hi = np.array([v.max(axis=0) for v in parts])
         self._rebuild_points_scene()
 
     def _rebuild_points_scene(self) -> None:
@@ -275,10 +280,18 @@ class _Pile:
         for v, t in self._meshes:
             self._o3d.add_triangles(o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(t.astype(np.uint32)))
 
-    def distance_to_points(self, points: np.ndarray) -> np.ndarray:
+    def near(self, points: np.ndarray, tol_m: float) -> np.ndarray:
+        """Which points lie within ``tol_m`` of the pile's surfaces (exact: the distance to a part
+        is never below the distance to its bounding box, so only points near a box are measured)."""
         import open3d as o3d
 
-        return self._o3d.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy()
+        gap = np.maximum(self._lo - points[:, None], 0.0) + np.maximum(points[:, None] - self._hi, 0.0)
+        maybe = np.flatnonzero((np.einsum("nmk,nmk->nm", gap, gap) < (tol_m + 1e-6) ** 2).any(axis=1))
+        out = np.zeros(len(points), dtype=bool)
+        if len(maybe):
+            d = self._o3d.compute_distance(o3d.core.Tensor(points[maybe].astype(np.float32))).numpy()
+            out[maybe] = d < tol_m
+        return out
 
     def add(self, placed: PlacedObject, parts: list) -> None:
         import fcl
@@ -287,7 +300,9 @@ class _Pile:
         self._objs.extend(objs)
         self.manager.registerObjects(objs)
         self.manager.update()
-        self._meshes.append((placed.vertices_base(), placed.model.triangles))
+        v = placed.vertices_base()
+        self._meshes.append((v, placed.model.triangles))
+        self._lo, self._hi = np.vstack([self._lo, v.min(axis=0)]), np.vstack([self._hi, v.max(axis=0)])
         self._rebuild_points_scene()
 
 
@@ -488,7 +503,7 @@ def _settle(
     tilt = 0.0
     while T is not None:
         pts = surface @ T[:3, :3].T + T[:3, 3]
-        near = pile.distance_to_points(pts) < cfg.support_tol_m
+        near = pile.near(pts, cfg.support_tol_m)
         if not np.any(near):
             return None
         support = pts[near]

@@ -155,3 +155,31 @@ def test_config_rejects_bad_values():
         SceneConfig(kinds=("straight", "bend45"))
     with pytest.raises(ValueError):
         SceneConfig(radius_range_m=(0.03, 0.01))
+
+
+def test_the_piles_support_query_agrees_with_the_full_distance_query(scenes):
+    """The bounding-box shortcut must not change which points touch the pile: the same answer as
+    Open3D's distance to every mesh, on points spread through the box and close around the pipes."""
+    import open3d as o3d
+
+    from perception.sim.scene import _Pile
+
+    scene = scenes[0]
+    pile = _Pile(scene.config, scene.T_base_table, scene.T_base_box)
+    for obj in scene.objects:
+        pile.add(obj, [])
+    rng = np.random.default_rng(0)
+    around = np.vstack([o.vertices_base() for o in scene.objects])
+    points = np.vstack(
+        [
+            scene.box_center_base + rng.uniform(-0.25, 0.25, (3000, 3)),
+            around[rng.integers(len(around), size=3000)] + rng.normal(scale=0.004, size=(3000, 3)),
+        ]
+    )
+    full = o3d.t.geometry.RaycastingScene()
+    for v, t in pile._meshes:
+        full.add_triangles(o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(t.astype(np.uint32)))
+    tol_m = scene.config.support_tol_m
+    expected = full.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy() < tol_m
+    assert 100 < expected.sum() < len(points) - 100  # both answers are well represented
+    np.testing.assert_array_equal(pile.near(points, tol_m), expected)
