@@ -175,8 +175,8 @@ def target_visibility(
         intrinsics: the camera's intrinsics.
         config: sampling and tolerances (defaults: :class:`VisibilityConfig`).
         renderer: a renderer of ``scene.meshes()`` with these intrinsics, to reuse across
-            calls (default: one is built from ``config``'s baseline and range); a 640x480
-            rendering takes ~0.2 s, the measure itself ~10 ms.
+            calls (default: one is built from ``config``'s baseline and range); it casts only
+            the pixels the target's samples fall on (~10 ms, a whole image ~50 ms).
         render: the noise-free rendering from ``T_base_camera`` if already at hand (e.g. a
             simulated capture's ``last_truth.render``); then nothing is rendered.
 
@@ -200,8 +200,7 @@ def target_visibility(
             renderer = DepthRenderer(scene.meshes(), intrinsics, cfg.baseline_m, cfg.min_range_m, cfg.max_range_m)
         elif renderer.intrinsics != intrinsics:
             raise OcclusionError(f"renderer's intrinsics {renderer.intrinsics} differ from {intrinsics}")
-        render = renderer.render(T)
-    if render.depth.shape != intrinsics.shape:
+    elif render.depth.shape != intrinsics.shape:
         raise OcclusionError(
             f"rendering of shape {render.depth.shape} does not match the intrinsics' {intrinsics.shape}"
         )
@@ -221,7 +220,11 @@ def target_visibility(
     ui, vi = u[inside].astype(np.intp), v[inside].astype(np.intp)
     tan_inc = np.tan(np.arccos(np.clip(cos_inc[inside], -1.0, 1.0)))
     tol = cfg.depth_tol_m + cfg.slope_px * z[inside] / min(intrinsics.fx, intrinsics.fy) * tan_inc
-    agree = (render.labels[vi, ui] == scene.label_of(target_index)) & (np.abs(render.depth[vi, ui] - z[inside]) < tol)
+    if render is None:  # only the pixels the target's samples fall on
+        depth, labels = renderer.render_pixels(T, ui, vi)
+    else:
+        depth, labels = render.depth[vi, ui], render.labels[vi, ui]
+    agree = (labels == scene.label_of(target_index)) & (np.abs(depth - z[inside]) < tol)
     visible = np.zeros(len(p), dtype=bool)
     visible[inside] = agree
 

@@ -86,17 +86,36 @@ class DepthRenderer:
 
     def render(self, T_base_camera: np.ndarray) -> Render:
         """Depth, labels and normals seen from ``T_base_camera`` (optical frame)."""
+        T = np.asarray(T_base_camera, dtype=np.float64)
+        rays = self._rays(T)
+        depth, labels, normals = self._cast(T, rays)
+        h, w = self.intrinsics.shape
+        return Render(depth.reshape(h, w), labels.reshape(h, w), normals.reshape(h, w, 3), rays[:, 3:].reshape(h, w, 3))
+
+    def render_pixels(self, T_base_camera: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Depth and labels at pixels (``u`` column, ``v`` row; integer arrays) only: what
+        :meth:`render` gives there, without casting the rest of the image."""
+        T = np.asarray(T_base_camera, dtype=np.float64)
+        depth, labels, _ = self._cast(T, self._rays(T)[np.asarray(v) * self.intrinsics.width + np.asarray(u)])
+        return depth, labels
+
+    def _rays(self, T: np.ndarray) -> np.ndarray:
+        """(H * W, 6) float32 pixel rays (origin, direction with camera z = 1) in the base frame."""
         import open3d as o3d
 
-        T = np.asarray(T_base_camera, dtype=np.float64)
         # Open3D puts pixel centres at u + 0.5: shifting the principal point by 0.5 gives this
         # project's convention (ray of pixel u through (u - cx) / fx); directions keep camera
         # z = 1, so t_hit is the depth itself
         rays_t = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
             self._K_o3d, o3d.core.Tensor(np.linalg.inv(T)), self.intrinsics.width, self.intrinsics.height
         )
-        hit = self._scene.cast_rays(rays_t)
-        rays = rays_t.numpy().reshape(-1, 6)
+        return rays_t.numpy().reshape(-1, 6)
+
+    def _cast(self, T: np.ndarray, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Depth (float32, 0 = no return), label (int32) and surface normal of each ray's hit."""
+        import open3d as o3d
+
+        hit = self._scene.cast_rays(o3d.core.Tensor.from_numpy(np.ascontiguousarray(rays)))
         z = hit["t_hit"].numpy().reshape(-1)
         ok = np.isfinite(z) & (z >= self.min_range_m) & (z <= self.max_range_m)
         gid = hit["geometry_ids"].numpy().reshape(-1)
@@ -115,10 +134,4 @@ class DepthRenderer:
 
         depth = np.where(ok, z, 0.0).astype(np.float32)
         labels = np.where(ok, self._label_of_id[np.minimum(gid, len(self._label_of_id) - 1)], LABEL_NONE)
-        h, w = self.intrinsics.shape
-        return Render(
-            depth.reshape(h, w),
-            labels.reshape(h, w).astype(np.int32),
-            hit["primitive_normals"].numpy().reshape(h, w, 3),
-            rays[:, 3:].reshape(h, w, 3),
-        )
+        return depth, labels.astype(np.int32), hit["primitive_normals"].numpy().reshape(-1, 3)

@@ -104,6 +104,22 @@ def test_scene_render_labels_every_object():
     assert np.percentile(dist, 99) < 5e-4  # mesh facets: < 0.05 mm; float32 rays
 
 
+def test_rendering_some_pixels_gives_what_the_whole_image_has_there():
+    """Projector shadows included: the pixel rays are the image's, cast alone."""
+    scene = generate_scene(SceneConfig(n_objects=4), seed=5)
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    T[:3, 3] = scene.box_center_base + np.array([0.05, 0, 0.5])
+    renderer = DepthRenderer(scene.meshes(), K, baseline_m=0.075)
+    whole = renderer.render(T)
+    rng = np.random.default_rng(0)
+    u, v = rng.integers(0, K.width, 5000), rng.integers(0, K.height, 5000)
+    depth, labels = renderer.render_pixels(T, u, v)
+    assert (whole.depth[v, u] == 0).any() and (whole.depth[v, u] > 0).any()
+    np.testing.assert_array_equal(depth, whole.depth[v, u])
+    np.testing.assert_array_equal(labels, whole.labels[v, u])
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_capture_is_reproducible(seed):
     scene = [_quad(10.0, 1.0, 1)]
