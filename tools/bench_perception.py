@@ -297,11 +297,14 @@ def _mug(data: Path, repeats: int) -> dict:
     path = data / "real" / "pcl" / "table_scene_mug_stereo_textured.pcd"
     if not path.is_file():
         return {"skipped": f"{path} not found"}
-    cloud = read_cloud(path)
+    raw = read_cloud(path)
     times = []
-    for _ in range(repeats):
+    for _ in range(repeats):  # as `activepick parse` reads it: the stereo silhouette's pixels dropped first
+        t0 = time.perf_counter()
+        cloud = raw.without_depth_edges()
+        t_edges = time.perf_counter() - t0
         sm = parse_scene(cloud.points, viewpoint=cloud.viewpoint_position)
-        times.append(sm.timings_s["total"])
+        times.append(t_edges + sm.timings_s["total"])
     table = mug = None
     if sm.planes:  # the table: the plane with the most input points
         vo = sm.voxel_of_input
@@ -316,7 +319,8 @@ def _mug(data: Path, repeats: int) -> dict:
         ]
         mug = max(standing, key=lambda c: c.inliers) if standing else None
     res = {
-        "finite_points": int(cloud.finite.sum()),
+        "finite_points": int(raw.finite.sum()),
+        "finite_points_without_depth_edges": int(cloud.finite.sum()),
         "parse_s_median": float(np.median(times)),
         "planes": len(sm.planes),
         "cylinders": len(sm.cylinders),
@@ -354,7 +358,7 @@ def _mosd(data: Path) -> dict:
         return {"skipped": f"no .pcd in {folder}"}
     out, total, passed = {}, 0, 0
     for f in files:
-        cloud = read_cloud(f)
+        cloud = read_cloud(f).without_depth_edges()
         label = cloud.fields["label"].astype(np.int64).ravel()
         sm = parse_scene(cloud.points, cfg, viewpoint=cloud.viewpoint_position)
         vo = sm.voxel_of_input

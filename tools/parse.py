@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     if args.input.is_dir():
         points, viewpoint = load_recording_cloud(args.input)
     else:
-        cloud = read_cloud(args.input)
+        cloud = read_cloud(args.input).without_depth_edges()  # organised clouds: silhouette pixels are mixed
         points, viewpoint = cloud.points, cloud.viewpoint_position
     scene = parse_scene(points, cfg, viewpoint=viewpoint)
     t0 = time.perf_counter()

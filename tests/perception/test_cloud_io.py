@@ -92,3 +92,32 @@ def test_mosd_cloud_has_its_labels(shared_data):
     labels = np.unique(cloud.fields["label"])
     assert labels[0] == 0 and (labels >= 20).any()
     assert np.isnan(cloud.points[cloud.fields["label"].ravel() == 0]).all()
+
+
+def test_depth_edges_are_dropped_on_both_sides_of_a_silhouette_and_around_holes():
+    from perception.cloud_io import Cloud
+
+    h, w = 40, 50
+    v, u = np.mgrid[0:h, 0:w]
+    z = np.where((u >= 20) & (u < 30) & (v >= 10) & (v < 20), 0.8, 1.0)  # a square before a wall
+    pts = np.stack([(u - 25) * z / 500, (v - 20) * z / 500, z], axis=-1).reshape(-1, 3)
+    pts[(v * w + u).reshape(-1) == 35 * w + 10] = np.nan  # one invalid pixel
+    label = np.arange(h * w)
+    cloud = Cloud(pts, {"label": label}, w, h)
+
+    kept = np.isfinite(cloud.without_depth_edges().points).all(axis=1).reshape(h, w)
+    square_rim = np.zeros((h, w), bool)
+    square_rim[9:21, 19:31] = True
+    square_rim[11:19, 21:29] = False  # one pixel in and one out of the silhouette's border
+    hole_ring = np.zeros((h, w), bool)
+    hole_ring[34:37, 9:12] = True
+    assert not kept[square_rim].any() and not kept[hole_ring].any()
+    assert kept[~square_rim & ~hole_ring].all()  # the rest, the image's own border included
+    assert cloud.without_depth_edges().fields["label"] is label  # rows stay aligned
+    unorganised = Cloud(pts, {}, h * w, 1)
+    # a 20 % jump is no edge at rel_jump 0.5: only the hole's ring goes
+    loose = np.isfinite(cloud.without_depth_edges(rel_jump=0.5).points).all(axis=1).reshape(h, w)
+    np.testing.assert_array_equal(loose, ~hole_ring)
+    assert unorganised.without_depth_edges() is unorganised
+    with pytest.raises(ValueError, match="rel_jump"):
+        cloud.without_depth_edges(rel_jump=0.0)

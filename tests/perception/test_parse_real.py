@@ -19,7 +19,7 @@ def mug_scene(shared_data):
     path = shared_data / "real" / "pcl" / "table_scene_mug_stereo_textured.pcd"
     if not path.is_file():
         pytest.skip(f"{path} is absent")
-    cloud = read_cloud(path)
+    cloud = read_cloud(path).without_depth_edges()  # as `activepick parse` reads it
     return parse_scene(cloud.points, viewpoint=cloud.viewpoint_position)
 
 
@@ -41,10 +41,10 @@ def test_mug_table_plane_and_upright_mug_cylinder(mug_scene):
     assert len(mug_scene.cylinders) == 1
     mug = standing[0]
     assert _angle_deg(mug.axis, table.normal) < 2.0
-    # The mug's outer wall is at ~41.5 mm and its inner wall, seen through the opening, at ~35 mm
-    # (the histogram of point-to-axis distances has both peaks); the fit takes the outer wall.
-    # PCL's 38.8 mm (the 37-41 mm) comes from a 5 cm inlier band that blends both walls.
-    assert 0.040 <= mug.radius_m <= 0.043
+    # The 37-41 mm (PCL's fit, 38.8 mm, blends the outer wall with the inner one seen
+    # through the opening, ~35 mm). Measured: 40.9 mm; 41.8 mm with the stereo silhouette's
+    # pixels kept, which widen the fit (40.8-40.9 mm dropping 1-3 pixels of the edges).
+    assert 0.037 <= mug.radius_m <= 0.041
 
 
 def test_mosd_cylindric_objects_each_get_a_cylinder(shared_data):
@@ -56,7 +56,7 @@ def test_mosd_cylindric_objects_each_get_a_cylinder(shared_data):
     cfg = ParseConfig(cylinders={"radius_max_m": 0.15, "pair_max_distance_m": 0.15})
     results = []
     for f in files:
-        cloud = read_cloud(f)
+        cloud = read_cloud(f).without_depth_edges()
         label = cloud.fields["label"].astype(np.int64).ravel() // 10
         sm = parse_scene(cloud.points, cfg, viewpoint=cloud.viewpoint_position)
         vo = sm.voxel_of_input
