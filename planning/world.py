@@ -284,9 +284,11 @@ def world_from_parse(
 ) -> World:
     """A world from a parsed scene (the JSON of ``activepick parse``).
 
-    Cylinders of a detected object are graspable targets (id = the object's id; its template is
-    the best detection's); the other cylinders are unrecognised obstacles, graspable by their
-    object id as well when nothing was detected at all. The parser's planes are unbounded, so the
+    The cylinders a detection matched are a graspable target (id = the detection's object id;
+    its template is the best detection's); a detection without ``matches`` (written by hand)
+    takes its object's cylinders. The other cylinders are unrecognised obstacles, a pipe lying
+    against the target in one cluster too, graspable by their object id when nothing was
+    detected at all. The parser's planes are unbounded, so the
     box and table come from ``box`` ({T_base_box, size_m (inner), wall_m}) and ``table``
     ({T_base_table, size_m (x, y)}) when known.
 
@@ -297,12 +299,22 @@ def world_from_parse(
         raise PlanningInputError("a parsed scene needs 'cylinders' (the schema of activepick parse)")
     detections = sorted(scene.get("detections", []), key=lambda d: -float(d.get("score", 0.0)))
     detected: dict[str, str] = {}
+    matched: dict[str, str] = {}  # cylinder id -> the object id of the best detection that matched it
+    whole: set[str] = set()  # objects whose detection names no cylinders
     for d in detections:
-        detected.setdefault(str(d["object"]), str(d.get("template", "")))
+        obj = str(d["object"])
+        detected.setdefault(obj, str(d.get("template", "")))
+        if "matches" not in d:
+            whole.add(obj)
+        for _, cylinder in d.get("matches", ()):
+            matched.setdefault(str(cylinder), obj)
     obstacles: list[Obstacle] = []
     for c in scene["cylinders"]:
         obj = str(c.get("object", c["id"]))
-        target = obj if (not detected or obj in detected) else ""
+        if not detected:
+            target = obj
+        else:
+            target = matched.get(str(c["id"]), obj if obj in whole else "")
         obstacles.append(_cylinder_obstacle(f"cyl_{c['id']}", c, target, "pipe" if target else "unrecognised"))
     world = World(tuple(obstacles), {k: v for k, v in detected.items() if v})
     if T_base_scene is not None:

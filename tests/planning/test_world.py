@@ -44,6 +44,25 @@ def test_parse_world_marks_detected_objects_as_targets():
     assert [o.role for o in world.obstacles] == ["pipe", "unrecognised"]
 
 
+def test_only_the_cylinders_a_detection_matched_are_its_target():
+    """A T's run and branch in one cluster with a straight pipe lying against them: the pipe's
+    cylinder is an obstacle, not a place to grasp the T; a part of the T clustered apart is the T's."""
+    cyl = {"axis": [1, 0, 0], "radius_m": 0.012, "length_m": 0.1}
+    scene = {
+        "cylinders": [
+            {**cyl, "id": 0, "object": 0, "center": [0.3, 0.0, 0.0]},  # the T's run
+            {**cyl, "id": 1, "object": 0, "center": [0.3, 0.03, 0.0], "axis": [0, 1, 0]},  # its branch
+            {**cyl, "id": 2, "object": 0, "center": [0.3, -0.03, 0.0]},  # the pipe against the run
+            {**cyl, "id": 3, "object": 1, "center": [0.45, 0.0, 0.0]},  # the run's far end, occluded apart
+        ],
+        "detections": [{"template": "tee", "object": 0, "score": 0.9, "matches": [[0, 0], [1, 1], [0, 3]]}],
+    }
+    world = world_from_parse(scene)
+    assert world.target_ids == ("0",)
+    assert sorted(o.name for o in world.target_parts("tee")) == ["cyl_0", "cyl_1", "cyl_3"]
+    assert next(o for o in world.obstacles if o.name == "cyl_2").role == "unrecognised"
+
+
 def test_occupancy_boxes_cover_exactly_the_unknown_voxels():
     rng = np.random.default_rng(0)
     grid = rng.random((12, 9, 5)) < 0.3
