@@ -63,7 +63,7 @@ class _Recorder:
 def run(args: argparse.Namespace) -> int:
     from estimation.kinematics import hand_eye_at_encoder_zero
     from perception.sim.noise import NoiseConfig
-    from perception.sim.occlusion import HiddenTargetConfig, default_first_view, hidden_target_scene
+    from perception.sim.occlusion import HiddenTargetConfig, first_views, hidden_target_scene
     from perception.sim.scene import SceneConfig
     from perception.templates import template_from_model
     from planning.active import ActiveConfig, ActivePerception
@@ -142,16 +142,25 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     # from here on in true joint angles: the calibrated encoder offsets come off readings and commands
     arm, robot = cal.corrected(rig.arm, robot)
-    first = default_first_view(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
-    # a T thin enough for the Cyton's 30 mm gripper stroke, long enough to tell from a cross, and
-    # not pinned under other pipes or against a wall (the truth is checked for a possible pick)
+    # the loop may start from any of a few views over the box: the first that partly hides the T
+    starts = first_views(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
+    # a T thin enough for the Cyton's 30 mm gripper stroke, long enough to tell from a cross,
+    # dropped last so that no pipe pins it, and not against a wall (the truth is checked for a
+    # possible pick: about one in three of the Ts dropped anywhere in the order could be picked)
     stage("scene", "dropping pipes into the box until the T is partly hidden and the arm could pick it ...")
     hidden = hidden_target_scene(
         args.seed,
-        first.T_base_camera,
-        HiddenTargetConfig(target_radius_m=0.012, target_length_m=0.16, visible_range=(0.15, 0.75), max_tries=300),
-        accept=can_pick(robot, first.q),
+        np.array([v.T_base_camera for v in starts]),
+        HiddenTargetConfig(
+            target_radius_m=0.012,
+            target_length_m=0.16,
+            visible_range=(0.15, 0.75),
+            target_dropped="last",
+            max_tries=600,
+        ),
+        accept=can_pick(robot, starts[0].q),
     )
+    first = starts[hidden.first_view]
     scene = hidden.scene
     target = scene.objects[hidden.target_index]
     template = template_from_model(target.model, name="tee")
@@ -160,6 +169,7 @@ def run(args: argparse.Namespace) -> int:
         "target_index": hidden.target_index,
         "target_visible_from_first_view": hidden.visible_fraction,
         "scene_seed": hidden.scene_seed,
+        "first_view": {"of": len(starts), "index": hidden.first_view, "q": first.q.tolist()},
         "scenes_tried": hidden.tries,
         "time_s": time.perf_counter() - t0,
     }

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -40,6 +41,7 @@ __all__ = [
     "VisibilityConfig",
     "default_first_view",
     "first_view_candidates",
+    "first_views",
     "hidden_target_scene",
     "target_visibility",
 ]
@@ -265,6 +267,9 @@ class HiddenTargetConfig(BaseModel):
     """Pipes in the box, the T included, drawn uniformly in this inclusive range."""
     other_kinds: tuple[str, ...] = ("straight", "elbow", "cross")
     """Kinds of the pipes other than the T, drawn uniformly."""
+    target_dropped: Literal["any", "last"] = "any"
+    """When the T is dropped: at a place in the order drawn uniformly (other pipes may pile on
+    it), or after all the others (on top: hidden by pipes beside it and by walls, never pinned)."""
     target_radius_m: float | None = None
     target_length_m: float | None = None
     """Size of the T (run length; its branch is half of it); None: drawn from ``scene``'s ranges."""
@@ -335,6 +340,7 @@ class HiddenTargetScene:
         T_base_camera_first: the first view the scene was chosen for.
         seed: the seed asked for; ``scene_seed`` the one that gave the scene (``seed + k * stride``).
         tries: scenes generated to find it.
+        first_view: which of the first views offered it is (0 when one was given).
     """
 
     scene: Scene
@@ -344,6 +350,7 @@ class HiddenTargetScene:
     seed: int
     scene_seed: int
     tries: int
+    first_view: int = 0
 
     def __post_init__(self) -> None:
         T = np.array(self.T_base_camera_first, dtype=np.float64)
@@ -363,6 +370,7 @@ class HiddenTargetScene:
             "seed": self.seed,
             "scene_seed": self.scene_seed,
             "tries": self.tries,
+            "first_view": self.first_view,
             "target_index": self.target_index,
             "target_label": self.scene.label_of(self.target_index),
             "T_base_camera_first": self.T_base_camera_first.tolist(),
@@ -375,6 +383,8 @@ def _draw_models(cfg: HiddenTargetConfig, rng: np.random.Generator) -> tuple[lis
     sc = cfg.scene
     n = int(rng.integers(cfg.n_objects_range[0], cfg.n_objects_range[1] + 1))
     target_at = int(rng.integers(n))  # first: others pile over it; last: only walls can hide it
+    if cfg.target_dropped == "last":
+        target_at = n - 1
     models = []
     for i in range(n):
         kind = "tee" if i == target_at else cfg.other_kinds[int(rng.integers(len(cfg.other_kinds)))]
@@ -412,13 +422,15 @@ def hidden_target_scene(
     Tries scene seeds ``seed, seed + stride, ...`` (``config.max_tries`` of them): each draws
     the pipes (count, kinds, sizes, the T's place in the drop order) from its seed, drops them
     with :func:`perception.sim.scene.generate_scene`, and measures the T's visibility from the
-    first view; the first scene that passes :class:`HiddenTargetConfig`'s tests is returned.
-    Deterministic: the same arguments give the same scene.
+    first view (from each of several, in order); the first scene that passes
+    :class:`HiddenTargetConfig`'s tests is returned. Deterministic: the same arguments give the
+    same scene.
 
     Args:
         seed: the first scene seed tried.
         T_base_camera_first: the first view's camera pose in the base frame (e.g.
-            :func:`default_first_view`'s).
+            :func:`default_first_view`'s), or several (K, 4, 4) the loop may start from (e.g.
+            :func:`first_views`'): a scene passes from whichever hides its T first.
         config: acceptance tests and scene drawing (defaults: :class:`HiddenTargetConfig`).
         intrinsics: the camera's intrinsics (default: the Xtion preset).
         accept: a further test of a scene and its target's index (e.g. that the arm can pick
@@ -431,7 +443,8 @@ def hidden_target_scene(
     """
     cfg = config or HiddenTargetConfig()
     intr = intrinsics or Intrinsics.preset("xtion")
-    T = _check_pose(T_base_camera_first)
+    firsts = np.asarray(T_base_camera_first, dtype=np.float64)
+    firsts = [_check_pose(T) for T in (firsts[None] if firsts.ndim == 2 else firsts)]
     vc = cfg.visibility
     seen: list[tuple[int, float, float, float]] = []
     refused = 0  # hidden as asked, but refused by ``accept``
@@ -443,11 +456,13 @@ def hidden_target_scene(
         except SceneError:
             continue  # the pipes found no room: another seed
         renderer = DepthRenderer(scene.meshes(), intr, vc.baseline_m, vc.min_range_m, vc.max_range_m)
-        vis = target_visibility(scene, target, T, intr, vc, renderer=renderer)
-        if _accepts(cfg, vis):
-            if accept is None or accept(scene, target):
-                return HiddenTargetScene(scene, target, vis, T, int(seed), scene_seed, k + 1)
-            refused += 1
+        for i, T in enumerate(firsts):
+            vis = target_visibility(scene, target, T, intr, vc, renderer=renderer)
+            if _accepts(cfg, vis):
+                if accept is None or accept(scene, target):
+                    return HiddenTargetScene(scene, target, vis, T, int(seed), scene_seed, k + 1, i)
+                refused += 1
+                break  # the scene is refused whichever view hides its T
         seen.append((scene_seed, vis.total, min(vis.per_part), max(vis.per_part)))
     if not seen:
         raise NoHiddenSceneError(
@@ -532,3 +547,38 @@ def default_first_view(
         f"{math.degrees(elevation_rad):.0f} deg, azimuth {math.degrees(azimuth_rad):.0f} deg is reachable: "
         "move the box closer to the arm or choose another preferred view"
     )
+
+
+def first_views(
+    reach: Callable[[np.ndarray, np.ndarray | None], np.ndarray | None],
+    scene_config: SceneConfig | None = None,
+    q_start: np.ndarray | None = None,
+    distance_m: float = 0.45,
+    elevations_rad: tuple[float, ...] = (math.radians(45.0), math.radians(60.0)),
+    azimuths_rad: tuple[float, ...] = (math.pi, math.pi - 0.6, math.pi + 0.6),
+) -> list[View]:
+    """Views the loop may start from: :func:`default_first_view` for each preferred elevation and
+    azimuth (every azimuth at the first elevation, then the next), those reachable; a view
+    within 10 degrees of one already kept is left out. The first is :func:`default_first_view`'s
+    for the first elevation and azimuth. Several first views let :func:`hidden_target_scene`
+    find a scene whose T one of them partly hides in fewer tries.
+
+    Raises:
+        OcclusionError: if none is reachable.
+    """
+    views: list[View] = []
+    for el in elevations_rad:
+        for az in azimuths_rad:
+            try:
+                v = default_first_view(reach, scene_config, q_start, distance_m, el, az)
+            except OcclusionError:
+                continue
+            if all(float(v.T_base_camera[:3, 2] @ w.T_base_camera[:3, 2]) < math.cos(math.radians(10)) for w in views):
+                views.append(v)
+    if not views:
+        raise OcclusionError(
+            f"no first view at distance {distance_m} m, elevations "
+            f"{[round(math.degrees(e)) for e in elevations_rad]} deg, azimuths "
+            f"{[round(math.degrees(a)) for a in azimuths_rad]} deg is reachable: move the box closer to the arm"
+        )
+    return views

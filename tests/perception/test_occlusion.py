@@ -9,6 +9,7 @@ from perception.sim.occlusion import (
     HiddenTargetConfig,
     default_first_view,
     first_view_candidates,
+    first_views,
     hidden_target_scene,
     target_visibility,
 )
@@ -147,3 +148,30 @@ def test_the_preferred_first_view_is_reachable_by_the_cyton(cyton):
     T = first_view_candidates(generate_scene(CFG.model_copy(update={"n_objects": 0})).box_center_base)[0]
     res = cyton.ik(T, "camera_optical", q_seed=cyton.neutral_q(), position_tol_m=2e-3, max_restarts=20)
     assert res.success and cyton.within_limits(res.q)
+
+
+def test_a_scene_is_taken_from_whichever_first_view_hides_its_t_and_a_t_dropped_last_lies_on_top():
+    box = generate_scene(CFG.model_copy(update={"n_objects": 0})).box_center_base
+    views = first_views(lambda T, q: np.zeros(7))  # every candidate reachable
+    assert len(views) == 6  # 2 elevations x 3 azimuths, all more than 10 degrees apart
+    np.testing.assert_array_equal(views[0].T_base_camera, first_view_candidates(box)[0])
+    starts = np.array([v.T_base_camera for v in views])
+    cfg = HiddenTargetConfig(target_dropped="last")
+    h = hidden_target_scene(2, starts, cfg)
+    assert h.target_index == len(h.scene.objects) - 1  # dropped after the others
+    assert h.first_view > 0  # seed 2's first scene that passes does so from the third view
+    np.testing.assert_array_equal(h.T_base_camera_first, starts[h.first_view])
+    assert target_visibility(h.scene, h.target_index, starts[h.first_view], K) == h.visibility
+    # from the views before it, the same scene did not hide its T as asked: it would have been taken
+    for T in starts[: h.first_view]:
+        vis = target_visibility(h.scene, h.target_index, T, K)
+        assert not (
+            cfg.visible_range[0] <= vis.total <= cfg.visible_range[1]
+            and min(vis.per_part) <= cfg.max_hidden_part_visible
+            and max(vis.per_part) >= cfg.min_seen_part_visible
+        )
+    # one first view given: the scene is found as before, from that view
+    one = hidden_target_scene(2, starts[0], cfg)
+    assert one.first_view == 0 and one.tries >= h.tries
+    with pytest.raises(OcclusionError, match="reachable"):
+        first_views(lambda T, q: None)
