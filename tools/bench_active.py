@@ -7,8 +7,7 @@ circle of views around the box. The hand-eye given to the loop is the true one m
 calibration-sized error (0.6 mm, 0.2 degree: what ``activepick demo`` measures after its
 board calibration), so the views' poses are as good as a calibrated rig's, not perfect.
 
-A run that never completes counts as the budget plus one view. The ``moves`` figures count the
-views after the first (the ones each strategy chose: the first is the same for all). The ``at_target`` figures count
+A run that never completes counts as the budget plus one view. The ``at_target`` figures count
 a run as complete only when its complete detection lies within 3 cm of the true T: a wrong
 detection that ends a run early is not a success there. Each run that fails gets a cause from
 the simulator's truth (the share of each T part's camera-facing surface in sight, per view):
@@ -189,8 +188,6 @@ def run(args: argparse.Namespace) -> dict:
             "views_needed_mean": float(needed.mean()),
             "views_needed_median": float(np.median(needed)),
             "views_needed_at_target_mean": float(needed_true.mean()),
-            # the views the strategy chose: every strategy starts from the same first view
-            "moves_needed_at_target_mean": float(needed_true.mean() - 1),
             "complete_within_budget": float(np.mean([r["complete"] for r in rs])),
             "complete_at_target_within_budget": float(np.mean([r["complete"] and r["found_at_target"] for r in rs])),
             "complete_within_4_views": float(np.mean([r["complete"] and r["views"] <= 4 for r in rs])),
@@ -218,6 +215,5 @@ def run(args: argparse.Namespace) -> dict:
         out["nbv_fewer_views_than_circle"] = float(1 - n / c)
         c, n = summary["circle"]["views_needed_at_target_mean"], summary["nbv"]["views_needed_at_target_mean"]
         out["nbv_fewer_views_than_circle_at_target"] = float(1 - n / c)
-        out["nbv_fewer_moves_than_circle_at_target"] = float(1 - (n - 1) / (c - 1))
     out["targets"] = {"nbv_fewer_views_than_circle": 0.30, "nbv_found_within_4_views": 0.95}
     return out
