@@ -146,7 +146,9 @@ def run(args: argparse.Namespace) -> int:
     starts = first_views(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
     # a T thin enough for the Cyton's 30 mm gripper stroke, long enough to tell from a cross,
     # dropped last so that no pipe pins it, and not against a wall (the truth is checked for a
-    # possible pick: about one in three of the Ts dropped anywhere in the order could be picked)
+    # possible pick). Measured on 400 draws from one first view: of the Ts hidden as asked, 3 of 4
+    # dropped last could be picked, none of 36 dropped anywhere in the order. Seeds 0-11 take 3-175
+    # draws; 600 leave a bad seed's odds of finding none far below one in a thousand
     stage("scene", "dropping pipes into the box until the T is partly hidden and the arm could pick it ...")
     hidden = hidden_target_scene(
         args.seed,
