@@ -148,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
     # dropped last so that no pipe pins it, and not against a wall (the truth is checked for a
     # possible pick). Measured on 400 draws from one first view: of the Ts hidden as asked, 3 of 4
     # dropped last could be picked, none of 36 dropped anywhere in the order. Seeds 0-11 take 3-175
-    # draws; 600 leave a bad seed's odds of finding none far below one in a thousand
+    # draws (79 on average): 600 find none for about one seed in two thousand
     stage("scene", "dropping pipes into the box until the T is partly hidden and the arm could pick it ...")
     hidden = hidden_target_scene(
         args.seed,
