@@ -187,6 +187,16 @@ def _union_find(n: int, groups: list[list[int]]) -> np.ndarray:
     return np.array([root(i) for i in range(n)])
 
 
+def _load_libraries() -> None:
+    """Import what the stages use lazily, before the clock starts: in a process's first parse the
+    imports took ~1 s (Open3D 0.5 s, scipy.spatial 0.4 s) and were timed as the noise and plane
+    stages; the PCL mug then read 0.73 s for 0.09 s of work."""
+    import importlib
+
+    for name in ("open3d", "scipy.sparse.csgraph", "scipy.spatial"):
+        importlib.import_module(name)
+
+
 def parse_scene(
     points: np.ndarray, config: ParseConfig | None = None, viewpoint: np.ndarray | None = None
 ) -> SceneModel:
@@ -208,6 +218,7 @@ def parse_scene(
     """
     cfg = config or ParseConfig()
     rng = np.random.default_rng(cfg.seed)
+    _load_libraries()
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
 
