@@ -536,17 +536,26 @@ def default_first_view(
     Raises:
         OcclusionError: if no candidate is reachable.
     """
-    box_center = generate_scene((scene_config or SceneConfig()).model_copy(update={"n_objects": 0})).box_center_base
-    candidates = first_view_candidates(box_center, distance_m, elevation_rad, azimuth_rad)
-    for T in candidates:
+    view = _first_reachable(reach, _box_center(scene_config), q_start, distance_m, elevation_rad, azimuth_rad)
+    if view is None:
+        raise OcclusionError(
+            f"none of the first views around distance {distance_m} m, elevation "
+            f"{math.degrees(elevation_rad):.0f} deg, azimuth {math.degrees(azimuth_rad):.0f} deg is reachable: "
+            "move the box closer to the arm or choose another preferred view"
+        )
+    return view
+
+
+def _box_center(scene_config: SceneConfig | None) -> np.ndarray:
+    return generate_scene((scene_config or SceneConfig()).model_copy(update={"n_objects": 0})).box_center_base
+
+
+def _first_reachable(reach, box_center, q_start, distance_m, elevation_rad, azimuth_rad) -> View | None:
+    for T in first_view_candidates(box_center, distance_m, elevation_rad, azimuth_rad):
         q = reach(T, q_start)
         if q is not None:
             return View(T, np.asarray(q))
-    raise OcclusionError(
-        f"none of {len(candidates)} first views around distance {distance_m} m, elevation "
-        f"{math.degrees(elevation_rad):.0f} deg, azimuth {math.degrees(azimuth_rad):.0f} deg is reachable: "
-        "move the box closer to the arm or choose another preferred view"
-    )
+    return None
 
 
 def first_views(
@@ -566,14 +575,14 @@ def first_views(
     Raises:
         OcclusionError: if none is reachable.
     """
+    box_center = _box_center(scene_config)
     views: list[View] = []
     for el in elevations_rad:
         for az in azimuths_rad:
-            try:
-                v = default_first_view(reach, scene_config, q_start, distance_m, el, az)
-            except OcclusionError:
-                continue
-            if all(float(v.T_base_camera[:3, 2] @ w.T_base_camera[:3, 2]) < math.cos(math.radians(10)) for w in views):
+            v = _first_reachable(reach, box_center, q_start, distance_m, el, az)
+            if v is not None and all(
+                float(v.T_base_camera[:3, 2] @ w.T_base_camera[:3, 2]) < math.cos(math.radians(10)) for w in views
+            ):
                 views.append(v)
     if not views:
         raise OcclusionError(
