@@ -494,6 +494,16 @@ def _finish(points, normals, idx, c, a, r, distance_m, cos_min, max_gap_m, windo
     return idx[sel], c + a * 0.5 * (lo + hi), hi - lo, lo, hi
 
 
+def _slices(t, outward, slice_m):
+    """Slices of ``slice_m`` along the axis from the lowest inlier (axial offsets ``t``): their
+    start, the inliers in each and their mean ``outward`` residual (0 in an empty one)."""
+    lo = float(t.min())
+    nb = int((float(t.max()) - lo) // slice_m) + 1
+    b = np.minimum(((t - lo) / slice_m).astype(np.int64), nb - 1)
+    n = np.bincount(b, minlength=nb)
+    return lo, n, np.bincount(b, weights=outward, minlength=nb) / np.maximum(n, 1)
+
+
 def _consistent_extent(t, outward, distance_m, slice_m, min_per_slice=8):
     """Axial window (lo, hi) without the parts whose inliers lie outside the surface on average.
 
@@ -509,13 +519,9 @@ def _consistent_extent(t, outward, distance_m, slice_m, min_per_slice=8):
     in question, not its ends). On the PCL mug a real cylinder's slices stray by up to ~2 mm
     (0.38 of its 5 mm band): a third of the band cut 40 % of it off.
     """
-    lo, hi = float(t.min()), float(t.max())
-    nb = int((hi - lo) // slice_m) + 1
-    if nb < 4:
+    lo, n, mean = _slices(t, outward, slice_m)
+    if len(n) < 4:
         return None
-    b = np.minimum(((t - lo) / slice_m).astype(np.int64), nb - 1)
-    n = np.bincount(b, minlength=nb)
-    mean = np.bincount(b, weights=outward, minlength=nb) / np.maximum(n, 1)
     bad = (mean > _OFF_SURFACE_BANDS * distance_m) & (n >= min_per_slice)
     if not bad.any():
         return None
@@ -543,14 +549,11 @@ def _residual_step(t, outward, distance_m, slice_m, min_per_slice=8):
     (with ``min_per_slice`` points or more; emptier ones between are skipped) marks two
     surfaces, and the cut between them. None when there is no such step.
     """
-    lo, hi = float(t.min()), float(t.max())
-    nb = int((hi - lo) // slice_m) + 1
-    b = np.minimum(((t - lo) / slice_m).astype(np.int64), nb - 1)
-    n = np.bincount(b, minlength=nb)
+    lo, n, mean = _slices(t, outward, slice_m)
     full = np.flatnonzero(n >= min_per_slice)
     if len(full) < 4:
         return None
-    mean = np.bincount(b, weights=outward, minlength=nb)[full] / n[full]
+    mean = mean[full]
     k = int(np.argmax(np.abs(np.diff(mean))))
     if abs(mean[k + 1] - mean[k]) <= _STEP_BANDS * distance_m:
         return None
