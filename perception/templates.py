@@ -337,11 +337,13 @@ def _hidden_side_contradicted(template: Template, d: Detection, nodes: dict, vie
         span = (j + reach, 0.5 * tn.length_m) if hi - j < j - lo else (-0.5 * tn.length_m, j - reach)
         if span[1] - span[0] < voxel_m:
             continue
-        # points inside the pipe's core: a centimetre in from its surface, where no view can see
+        # points inside the pipe's core: a centimetre in from its surface, end faces included (a
+        # seen end face is the object's own), where no view can see
         v = scene_model.points - c
         along = v @ a
         core = max(tn.radius_m - _CORE_INSET_M, 0.5 * tn.radius_m)
-        inside = (along > span[0]) & (along < span[1])
+        end = 0.5 * tn.length_m - _CORE_INSET_M
+        inside = (along > max(span[0], -end)) & (along < min(span[1], end))
         off = v[inside] - along[inside, None] * a
         if int((np.einsum("ij,ij->i", off, off) < core * core).sum()) > _MAX_POINTS_INSIDE:
             return True

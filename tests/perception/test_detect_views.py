@@ -2,7 +2,8 @@
 
 Rendered, noise-free scenes on a floor: an elbow, two straight pipes in the shape of a T whose
 run ends just past the branch, and a T whose run is hidden past its branch by a block held
-between it and the camera. The last two give the same two parsed cylinders.
+between it and the camera (and the same with the end face of its hidden side in sight). The
+second and third give the same two parsed cylinders.
 """
 
 import numpy as np
@@ -116,12 +117,40 @@ def test_tee_hidden_past_its_junction_by_an_occluder_is_found_at_its_pose_with_t
     assert len(dets) == 1
     d = dets[0]
     assert d.one_sided == (0,) and d.completeness == pytest.approx(0.75)
+    dt, dr = _pose_error(d, T_true)
+    assert dt < POSE_TOL_M and dr < POSE_TOL_DEG
+
+
+def _pose_error(d, T_true) -> tuple[float, float]:
+    """(metres, degrees) from the truth, the nearest of the T's symmetric poses (the bench's rule)."""
     errs = []
     for Tt in (T_true, T_true @ np.diag([-1.0, 1.0, -1.0, 1.0])):  # the T's half-turn symmetry
         for T in [d.pose, *d.symmetric_poses]:
             dr = np.degrees(np.arccos(np.clip((np.trace(T[:3, :3].T @ Tt[:3, :3]) - 1) / 2, -1, 1)))
             errs.append((float(np.linalg.norm(T[:3, 3] - Tt[:3, 3])), dr))
-    dt, dr = min(errs, key=lambda e: e[0] / POSE_TOL_M + e[1] / POSE_TOL_DEG)
+    return min(errs, key=lambda e: e[0] / POSE_TOL_M + e[1] / POSE_TOL_DEG)
+
+
+@pytest.mark.slow
+def test_tee_whose_hidden_side_shows_its_end_face_is_found_the_face_is_its_own():
+    # the run hidden from 3 cm past the branch to just short of its end, whose face the camera
+    # sees; a template 4 mm longer than the pipe (a parsed template's length, or the pose's error
+    # along the run) reaches past that face, which must not count as something inside the T
+    tee = tee_pipe(radius_m=R_M, length_m=RUN_M, branch_length_m=BRANCH_M)
+    longer = template_from_model(
+        tee_pipe(radius_m=R_M, length_m=RUN_M + 0.004, branch_length_m=BRANCH_M), cache_dir=False
+    )
+    T_true = _on_floor(tee, -1.43)  # the run's +x end faces the camera
+    hidden = T_true[:3, 3] + T_true[:3, 0] * 0.055
+    at = hidden + (EYE - hidden) / 3
+    sm, eye = _parse([FLOOR, _posed(tee, T_true), _box(at - 0.025, at + 0.025)])
+    v = sm.points - T_true[:3, 3]
+    along = v @ T_true[:3, 0]
+    off = np.linalg.norm(v - along[:, None] * T_true[:3, 0], axis=1)
+    assert ((along > RUN_M / 2 - 0.005) & (off < R_M - 0.01)).sum() > 20  # the end face is seen
+    dets = detect(longer, sm, viewpoint=eye)
+    assert len(dets) == 1 and dets[0].one_sided == (0,)
+    dt, dr = _pose_error(dets[0], T_true)
     assert dt < POSE_TOL_M and dr < POSE_TOL_DEG
 
 
