@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RayEvidence", "cylinder_surface", "ray_evidence", "views_of_cloud"]
+__all__ = ["RayEvidence", "cylinder_surface", "depth_evidence", "ray_evidence", "views_of_cloud"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,51 @@ def ray_evidence(
         through += int((ret > rn + depth_margin_m).sum())
         hidden += int((ret < rn - depth_margin_m).sum())
         at += int((np.abs(ret - rn) <= depth_margin_m).sum())
+    return RayEvidence(through, at, hidden)
+
+
+def depth_evidence(
+    points: np.ndarray,
+    normals: np.ndarray,
+    frames: Sequence[tuple[np.ndarray, object, np.ndarray]],
+    *,
+    depth_margin_m: float,
+    min_facing: float = 0.1,
+) -> RayEvidence:
+    """The depth images' evidence on surface ``points`` (K, 3) with outward ``normals`` (K, 3).
+
+    Each point is projected into each image; the depth there is the return along its ray. No
+    voxels and no neighbour search: a 12 mm pipe is tested at the sensor's resolution.
+
+    Args:
+        frames: (depth (H, W) metres along z, 0 or NaN without a return; its ``Intrinsics``;
+            ``T_frame_camera`` (4, 4)) per view, in the frame of ``points``.
+        depth_margin_m: how far beyond (or before) the point the return must lie to see through
+            it (or to hide it): above the depth noise and the hypothesis' pose error.
+        min_facing: the cosine between a point's normal and its ray to the camera below which the
+            point is not tested (near the silhouette a millimetre of pose error sees past it).
+    """
+    from perception.depth import project_points
+
+    through = at = hidden = 0
+    p = np.asarray(points, float).reshape(-1, 3)
+    n = np.asarray(normals, float).reshape(-1, 3)
+    for depth, intrinsics, T_frame_camera in frames:
+        T = np.asarray(T_frame_camera, float)
+        v = T[:3, 3] - p
+        facing = np.einsum("ij,ij->i", n, v) > min_facing * np.linalg.norm(v, axis=1)
+        uv, z = project_points((p[facing] - T[:3, 3]) @ T[:3, :3], intrinsics)
+        h, w = depth.shape
+        with np.errstate(invalid="ignore"):
+            u, r = np.rint(uv[:, 0]), np.rint(uv[:, 1])
+            ok = (u >= 0) & (u < w) & (r >= 0) & (r < h)
+        ret = depth[r[ok].astype(int), u[ok].astype(int)].astype(float)
+        z = z[ok]
+        seen = np.isfinite(ret) & (ret > 0)
+        ret, z = ret[seen], z[seen]
+        through += int((ret > z + depth_margin_m).sum())
+        hidden += int((ret < z - depth_margin_m).sum())
+        at += int((np.abs(ret - z) <= depth_margin_m).sum())
     return RayEvidence(through, at, hidden)
 
 

@@ -43,6 +43,8 @@ from planning.nbv import NBVConfig, ViewScore, ViewScorer, part_hypotheses, pose
 from planning.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 
 Strategy = Literal["nbv", "random", "circle"]
+_SURFACE_SPACING_M = 0.004  # template surface samples tested against the depth images
+_MIN_FACING = 0.3  # only samples facing a view this much (cosine) are tested: grazing ones see past the pipe
 
 
 class ActiveConfig(BaseModel):
@@ -71,7 +73,18 @@ class ActiveConfig(BaseModel):
         "1.45 cm cross with a hidden arm passed for the T",
     )
     max_free_fraction: float = Field(
-        0.1, ge=0, le=1, description="a detection whose template surface lies this much in seen-free space is dropped"
+        0.1, ge=0, le=1, description="a part hypothesis whose surface lies this much in seen-free voxels is dropped"
+    )
+    max_seen_through: float = Field(
+        0.1,
+        ge=0,
+        le=1,
+        description="a detection whose template surface the depth images see through at this share of the rays "
+        "that reach it is dropped: on bench active's scenes (seeds 0-59, 79 raw detections) true ones reach "
+        "0.053, wrong complete ones 0.13-0.42 (the grid's voxels gave 0.099 and from 0.11)",
+    )
+    seen_through_margin_m: float = Field(
+        0.01, gt=0, description="a return this far beyond a template surface point sees through it (noise, pose error)"
     )
     max_look_alike_unseen: float = Field(
         0.5,
@@ -254,6 +267,7 @@ class ActivePerception:
         hi[2] += self.cfg.grid_margin_m
         self.grid = OccupancyGrid(lo, hi, self.cfg.grid_voxel_m)
         self._clouds_camera: list[np.ndarray] = []
+        self._depths: list[tuple[np.ndarray, object]] = []  # (depth image, intrinsics) per view
         self._alignment = None  # the views' incremental alignment (estimation.align.IncrementalAlignment)
         self._alignment_failed = False
         self._q: list[np.ndarray] = []
@@ -367,6 +381,7 @@ class ActivePerception:
         times["capture"] = self._timed("capture", t0)
         cloud_camera = depth_to_cloud(frame.depth, frame.intrinsics)
         self._clouds_camera.append(cloud_camera)
+        self._depths.append((frame.depth, frame.intrinsics))
         self._q.append(q)
 
         t0 = time.perf_counter()
@@ -392,7 +407,7 @@ class ActivePerception:
         min_points = self.parse_config.cylinders.min_inliers // 2
 
         def review(d):
-            if not self._consistent_with_free_space(d) or goes_on_through(self.template, d, scene):
+            if not self._consistent_with_free_space(d, T_base_camera) or goes_on_through(self.template, d, scene):
                 return None
             return seen_across_junctions(self.template, d, scene, min_points)
 
@@ -518,16 +533,21 @@ class ActivePerception:
         states[self._box_shell] = OCCUPIED
         return states
 
-    def _consistent_with_free_space(self, detection) -> bool:
+    def _consistent_with_free_space(self, detection, T_base_camera: tuple[np.ndarray, ...]) -> bool:
         """A detection whose template would stand in space the camera has seen through is wrong.
 
-        The template's surface, moved half a voxel inward, lies behind every surface the camera
-        saw; for the true object those points are never carved free. A hypothesis with more than
-        ``max_free_fraction`` of them in free space is dropped (e.g. a T placed on a cross or on
-        two crossing pipes, its branch where there is nothing).
+        Each view's depth image is read where the template's surface (facing that view) projects:
+        a return well beyond the surface saw through it. A detection seen through on more than
+        ``max_seen_through`` of the rays that reach its surface is dropped (e.g. a T placed on a
+        cross or on two crossing pipes, its branch where there is nothing). Pixels, not voxels:
+        a 1 cm voxel straddles a 12 mm pipe's surface, and rays grazing past it carve it free.
         """
-        pts, normals = hypothesis_surface(self.template, detection, spacing_m=self.grid.voxel_m)
-        return bool(self._free_fraction(pts, normals, self.grid.states())[0] <= self.cfg.max_free_fraction)
+        from perception.visibility import depth_evidence
+
+        pts, normals = hypothesis_surface(self.template, detection, spacing_m=_SURFACE_SPACING_M)
+        frames = [(depth, k, T) for (depth, k), T in zip(self._depths, T_base_camera, strict=True)]
+        ev = depth_evidence(pts, normals, frames, depth_margin_m=self.cfg.seen_through_margin_m, min_facing=_MIN_FACING)
+        return ev.free_fraction <= self.cfg.max_seen_through
 
     def _free_fraction(self, points: np.ndarray, normals: np.ndarray, states: np.ndarray) -> np.ndarray:
         """Share of each hypothesis' surface samples ((H, S, 3) or (S, 3)) inside seen-free voxels.

@@ -1,4 +1,7 @@
-"""Where the rest of a partly seen T may be: part hypotheses pruned by seen-free space and the box."""
+"""Where the rest of a partly seen T may be: part hypotheses pruned by seen-free space and the box.
+
+And a detection tested against the depth images: the true T stays, one in the air goes.
+"""
 
 from types import SimpleNamespace
 
@@ -95,60 +98,45 @@ def test_a_complete_tee_ends_the_search_only_once_a_crosss_fourth_arm_is_ruled_o
         assert centres[0][1] < -R
 
 
-def _inside_tee(p, z_axis):
-    """Which points lie inside the test T's solid (run along x, branch along +y from its axis)."""
-    x, y, z = p[..., 0] - 0.3, p[..., 1], p[..., 2] - z_axis
-    run = (np.abs(x) < 0.08) & (y**2 + z**2 < R**2)
-    branch = (y > 0) & (y < 0.08) & (x**2 + z**2 < R**2)
-    return run | branch
+def _depth_views(origins, T_tee):
+    """Depth images of the test T (``tee_pipe``'s mesh at ``T_tee``) on a floor, from cameras at
+    ``origins`` looking at it: [(depth, intrinsics)], [T_base_camera]."""
+    import open3d as o3d
 
+    from perception.sim.pipes import tee_pipe
+    from perception.sim.render import DepthRenderer
+    from perception.sim.scene import NamedMesh
+    from perception.views import look_at
 
-def _tee_seen_from(origins, z_axis, spacing_m=0.002):
-    """Points of the test T (on the floor) and of the floor around it, as each origin sees them:
-    the surfaces facing it that nothing of the T hides."""
-
-    def unhidden(o, p):
-        t = np.arange(0.0, 1.0, 0.004)[None, :, None]
-        rays = o + t * (p[:, None, :] - o)  # samples up to 0.4 % short of the point
-        return p[~_inside_tee(rays[:, :-2], z_axis).any(axis=1)]
-
-    pts = []
-    g = np.arange(-0.14, 0.14, spacing_m * 2)
-    x, y = np.meshgrid(0.3 + g, g * 0.85)
-    floor = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, FLOOR_Z)])
-    under = ((np.abs(floor[:, 0] - 0.3) < 0.08) & (np.abs(floor[:, 1]) < R)) | (
-        (np.abs(floor[:, 0] - 0.3) < R) & (floor[:, 1] > 0) & (floor[:, 1] < 0.08)
-    )
-    phi = np.linspace(0, 2 * np.pi, 64, endpoint=False)
-    s = np.arange(-0.08, 0.08, spacing_m)
-    S, P = np.meshgrid(s, phi)
-    run = np.column_stack([0.3 + S.ravel(), R * np.cos(P.ravel()), z_axis + R * np.sin(P.ravel())])
-    run_n = np.column_stack([np.zeros(S.size), np.cos(P.ravel()), np.sin(P.ravel())])
-    s = np.arange(R, 0.08, spacing_m)
-    S, P = np.meshgrid(s, phi)
-    branch = np.column_stack([0.3 + R * np.cos(P.ravel()), S.ravel(), z_axis + R * np.sin(P.ravel())])
-    branch_n = np.column_stack([np.cos(P.ravel()), np.zeros(S.size), np.sin(P.ravel())])
-    for o in origins:
-        for p, n in ((run, run_n), (branch, branch_n)):
-            facing = p[np.einsum("ij,ij->i", n, o - p) > 0]
-            pts.append((o, unhidden(o, facing[~_inside_tee(facing - 1e-4 * (facing - o), z_axis)])))
-        pts.append((o, unhidden(o, floor[~under])))
-    return pts
+    tee = tee_pipe(radius_m=R, length_m=0.16, branch_length_m=0.08)
+    floor = o3d.geometry.TriangleMesh.create_box(0.6, 0.6, 0.02)
+    floor_v = np.asarray(floor.vertices) + np.array([0.0, -0.3, FLOOR_Z - 0.02])
+    meshes = [
+        NamedMesh("floor", 1, floor_v, np.asarray(floor.triangles, np.int32)),
+        NamedMesh(
+            "tee", 2, np.asarray(tee.vertices) @ T_tee[:3, :3].T + T_tee[:3, 3], np.asarray(tee.triangles, np.int32)
+        ),
+    ]
+    k = Intrinsics.preset("xtion")
+    renderer = DepthRenderer(meshes, k)
+    cameras = [look_at(np.asarray(o, float), T_tee[:3, 3]) for o in origins]
+    return [(renderer.render(T).depth, k) for T in cameras], tuple(cameras)
 
 
 def test_a_true_tee_seen_at_grazing_angles_is_not_taken_for_free_space(cyton):
-    """Seen from above and at grazing angles (rays along its flanks carve some of the voxels the
-    surface straddles), the true T keeps well under max_free_fraction of its template in seen-free
-    space (measured: 4 %), while the same T lifted 4 cm into the air the cameras saw through goes."""
+    """Seen from above and at grazing angles (rays along its flanks pass a millimetre of pose
+    error beside it), the true T's template surface is seen through on well under
+    max_seen_through of the rays that reach it (measured: 1 %), while the same T lifted 4 cm into
+    the air the cameras saw through goes."""
     loop = _loop(cyton)
-    z_axis = FLOOR_Z + R
-    origins = [np.array(o) for o in ((0.3, 0.0, 0.35), (0.3, -0.35, -0.05), (-0.05, 0.1, 0.0), (0.65, 0.2, 0.05))]
-    for o, p in _tee_seen_from(origins, z_axis):
-        loop.grid.integrate(p, origin_base=o)
     T = np.eye(4)
-    T[:3, 3] = (0.3, 0.0, z_axis)
-    true = SimpleNamespace(pose=T)
-    assert loop._consistent_with_free_space(true)
+    T[:3, 3] = (0.3, 0.0, FLOOR_Z + R)
+    origins = ((0.31, -0.03, 0.35), (0.3, -0.35, -0.05), (-0.05, 0.1, 0.0), (0.65, 0.2, 0.05))
+    loop._depths, cameras = _depth_views(origins, T)
+    off = T.copy()
+    off[:3, 3] += (0.001, -0.001, 0.001)  # a detection's pose error
+    for pose in (T, off):
+        assert loop._consistent_with_free_space(SimpleNamespace(pose=pose), cameras)
     lifted = T.copy()
     lifted[2, 3] += 0.04  # where the cameras saw through to the floor
-    assert not loop._consistent_with_free_space(SimpleNamespace(pose=lifted))
+    assert not loop._consistent_with_free_space(SimpleNamespace(pose=lifted), cameras)
