@@ -331,6 +331,8 @@ def narrow_duplicates(fits: list[CylinderFit], points: np.ndarray, min_arc_deg: 
 
 _OFF_SURFACE_BANDS = 0.4  # see _consistent_extent
 _STEP_BANDS = 0.8  # see _residual_step
+_NARROW_SLICE = 0.5  # see _full_arc_extent
+_NARROW_KEEP = 0.8
 _COS_TANGENT = np.cos(np.radians(60.0))
 _ARC_GAP_SPACINGS = 2.0  # neighbouring voxel centroids on a surface are up to ~1.5 voxel edges apart
 # _refit_shared: a cylinder is refitted when the points it lost to the others and won from them
@@ -537,6 +539,53 @@ def _consistent_extent(t, outward, distance_m, slice_m, min_per_slice=8):
     return lo + starts[k] * slice_m, lo + ends[k] * slice_m
 
 
+def _axial_and_angle(points, c, a):
+    """Axial offsets from ``c`` and angles about axis ``a`` of ``points`` (N, 3)."""
+    e1, e2 = perpendicular_basis(a)
+    v = points - c
+    return v @ a, np.arctan2(v @ e2, v @ e1)
+
+
+def _full_arc_extent(t, angle_rad, slice_m, min_per_slice=8):
+    """Axial window (lo, hi) without an end, beyond a gap, whose slices cover a narrow arc.
+
+    Where another pipe crosses past this one's end, the top strip of the other lies in this one's
+    inlier band (within 3 mm of its extended surface: measured at a T's branch beside an elbow's
+    arm, 0.19 px): the fit runs on over it, and what it explains leaves the pool, the other pipe's
+    points with it. Along the fit's own surface, slices cover 120-200 degrees; on the strip, 40-80,
+    and between the two lie slices with few points (the pipes' flanks curve away from each other).
+    So the slices are split into pieces at those with fewer than ``min_per_slice`` points, and
+    an end piece whose slices cover on average (per point) less than ``_NARROW_SLICE`` of the
+    median slice's arc is cut off, with whatever lies beyond it. An elbow's arm runs on over the other arm's flank too,
+    but without a gap: that is how elbows are told from a T (:mod:`perception.matching`). None
+    when nothing is cut, or when the window would keep less than ``_NARROW_KEEP`` of the inliers.
+    The arc per slice is counted in 10-degree bins.
+    """
+    lo = float(t.min())
+    nb = int((float(t.max()) - lo) // slice_m) + 1
+    b = np.minimum(((t - lo) / slice_m).astype(np.int64), nb - 1)
+    bins = ((angle_rad + np.pi) * (36 / (2 * np.pi))).astype(np.int64) % 36
+    occupied = np.zeros(nb * 36, bool)
+    occupied[b * 36 + bins] = True
+    arc = occupied.reshape(nb, 36).sum(axis=1)
+    n = np.bincount(b, minlength=nb)
+    full = np.flatnonzero(n >= min_per_slice)
+    if len(full) < 4:
+        return None
+    piece = np.cumsum(np.r_[0, np.diff(full) > 1])  # pieces of consecutive full slices
+    if piece[-1] == 0:
+        return None
+    narrow_arc = _NARROW_SLICE * np.median(arc[full])
+    keep = np.ones(len(full), bool)
+    for end in (piece == 0, piece == piece[-1]):
+        if np.average(arc[full[end]], weights=n[full[end]]) < narrow_arc:
+            keep &= ~end
+    if keep.all() or not keep.any() or n[full[keep]].sum() < _NARROW_KEEP * len(t):
+        return None
+    first, last = full[keep][0], full[keep][-1]
+    return (lo if keep[0] else lo + first * slice_m), (float(t.max()) if keep[-1] else lo + (last + 1) * slice_m)
+
+
 def _residual_step(t, outward, distance_m, slice_m, min_per_slice=8):
     """Where along the axis the residuals of a fit step from one surface to another.
 
@@ -723,6 +772,11 @@ def extract_cylinders(
             return None
         return (float(t_idx.min()), cut) if 2 * n_below >= len(idx) else (cut, float(t_idx.max()))
 
+    def trimmed(idx, t_idx, c, a, r, win):
+        """Refit on the inliers inside the axial window ``win`` alone, then take the inliers inside it."""
+        c, a, r = refit(idx[(t_idx >= win[0]) & (t_idx <= win[1])], refine_points, c, a, r)
+        return c, a, r, _finish(points, normals, free, c, a, r, distance_m, cos_min, max_gap_m, window=win, rays=rays)
+
     free = np.arange(len(points))
     taken = np.zeros(len(points), bool)  # points that accepted cylinders took out of the pool
     fits: list[CylinderFit] = []
@@ -768,15 +822,17 @@ def extract_cylinders(
             out = -_ray_residuals(points[idx], rays[idx], c, a, r)
         else:
             out = _radial_residuals(points[idx], c, a, r)
-        win = None
         if trim_slice_m > 0:
             win = _consistent_extent(t_idx, out, distance_m, trim_slice_m)
             if win is None:
                 win = stacked_window(idx, t_idx, out, c, a, r)
-        if win is not None:
-            # refit on the consistent part alone, then take the inliers inside it
-            c, a, r = refit(idx[(t_idx >= win[0]) & (t_idx <= win[1])], refine_points, c, a, r)
-            fin = _finish(points, normals, free, c, a, r, distance_m, cos_min, max_gap_m, window=win, rays=rays)
+            if win is not None:
+                c, a, r, fin = trimmed(idx, t_idx, c, a, r, win)
+            if fin is not None:
+                t_fin, angle = _axial_and_angle(points[fin[0]], c, a)
+                win = _full_arc_extent(t_fin, angle, trim_slice_m)
+                if win is not None:
+                    c, a, r, fin = trimmed(fin[0], t_fin, c, a, r, win)
             if fin is None:
                 failures += 1
                 continue

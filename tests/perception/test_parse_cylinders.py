@@ -209,6 +209,35 @@ def test_a_surface_inside_the_band_at_a_pipe_end_is_cut_off_not_swallowed():
     assert abs(sleeve_fit.radius_m - 0.036) < 0.001 and sleeve_fit.length_m > 0.03
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_a_pipe_crossing_beyond_another_ones_end_is_not_swallowed_by_it(seed, monkeypatch):
+    # a 23 mm pipe along y ending 1 cm short of a 25 mm one lying across it: the second's top strip
+    # lies in the first's 11 mm band, so without the narrow-arc trim the first runs on over it
+    # (measured: 247-249 mm for 200, seeds 0-3) and explains part of the second away
+    import perception.cylinders as pc
+
+    rng = np.random.default_rng(seed)
+    run, vp = view_cylinder([0.0, -0.1, 0.9], [0, 1.0, 0], 0.023, 0.2, 0.004, rng)
+    across, _ = view_cylinder([0.03, 0.035, 0.9], [1.0, 0, 0], 0.025, 0.1, 0.004, rng)
+    vox, normals, rays, w = _prepare(np.vstack([run, across]), vp)
+
+    def fits():
+        found = extract_cylinders(
+            vox, normals, distance_m=0.011, rng=np.random.default_rng(0), rays=rays, weights=w, **PARAMS
+        )
+        return sorted(found, key=lambda f: f.radius_m)
+
+    monkeypatch.setattr(pc, "_full_arc_extent", lambda *args, **kwargs: None)
+    assert fits()[0].length_m > 0.23  # the effect the trim removes is real
+    monkeypatch.undo()
+    found = fits()
+    assert len(found) == 2
+    first, second = found
+    assert abs(first.length_m - 0.2) < 0.01 and abs(first.radius_m - 0.023) < 0.001
+    assert abs(second.length_m - 0.1) < 0.01 and abs(second.radius_m - 0.025) < 0.002
+    assert _angle_deg(first.axis, np.array([0, 1.0, 0])) < 1 and _angle_deg(second.axis, np.array([1.0, 0, 0])) < 1
+
+
 def _first_hits(rays, center, axis, radius_m, length_m):
     """Ray parameter of each ray's first hit on a finite cylinder's side (inf: a miss)."""
     c, a = np.asarray(center, float), np.asarray(axis, float) / np.linalg.norm(axis)
