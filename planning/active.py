@@ -683,9 +683,10 @@ class ActivePerception:
             return ViewScorer(self.grid, k, self._where_the_rest_may_be(), None, nbv, states, self._box_inside), []
         pts = np.concatenate([p.reshape(-1, p.shape[-2], 3) for p, _ in parts])
         normals = np.concatenate([n.reshape(-1, n.shape[-2], 3) for _, n in parts])
-        return ViewScorer(self.grid, k, pts, normals, nbv, states, self._box_inside), self._hidden_centres(
-            parts, states
-        )
+        # each seen part is as likely to be the target's, however many poses it allows
+        weights = np.concatenate([np.full(len(p), 1.0 / len(p)) for p, _ in parts])
+        scorer = ViewScorer(self.grid, k, pts, normals, nbv, states, self._box_inside, weights)
+        return scorer, self._hidden_centres(parts, states)
 
     def reachable_box_views(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """(T_base_camera, q) of every candidate view around the box the arm can reach from where

@@ -11,7 +11,8 @@ The hypothesised object is the template placed at a detection's pose; or, when o
 of it has been seen (a cylinder of one of the template's radii), the template placed at every
 pose that part allows (:func:`part_hypotheses`): the part may be any of the template's nodes,
 shifted along its axis within the length still unseen and turned about it. The score is then
-the mean over those hypotheses: the expected number of unknown samples a view would reveal.
+the mean over those hypotheses (each seen part as likely as another, its poses sharing its
+weight): the expected number of unknown samples a view would reveal.
 """
 
 from __future__ import annotations
@@ -199,6 +200,7 @@ class ViewScorer:
         may_hide: grid-shaped bool, where unknown space may hold an unseen object (e.g. inside
             the bin): each such unknown voxel on a line of sight may hide the target
             (``config.unknown_occlusion``). None: unknown space never hides.
+        hypothesis_weights: (H,) how likely each hypothesis is (normalised here); None: equally.
     """
 
     def __init__(
@@ -210,6 +212,7 @@ class ViewScorer:
         config: NBVConfig | None = None,
         states: np.ndarray | None = None,
         may_hide: np.ndarray | None = None,
+        hypothesis_weights: np.ndarray | None = None,
     ):
         self.grid, self.intrinsics, self.may_hide = grid, intrinsics, may_hide
         self.cfg = cfg = config or NBVConfig()
@@ -219,6 +222,8 @@ class ViewScorer:
         groups = 1 if np.ndim(hypothesis_points) < 3 else int(np.shape(hypothesis_points)[0])
         per = len(pts) // max(groups, 1)
         self.n_hypotheses = groups
+        w = np.full(groups, 1.0 / groups) if hypothesis_weights is None else np.asarray(hypothesis_weights, float)
+        self._weights = w / w.sum()
         hyp = np.repeat(np.arange(groups), per)
         normals = None if hypothesis_normals is None else np.asarray(hypothesis_normals, float).reshape(-1, 3)
         flat, inside = grid.index(pts)
@@ -261,7 +266,7 @@ class ViewScorer:
                 margin = 1.5 if self._normals is not None else self._volume_margin
                 seen_voxel[voxels] = self._chance_seen(self._pts[self._first[voxels]], eye, margin)
                 seen = np.where(cand, seen_voxel[self._voxel_of], 0.0)
-                hyp_seen = float(np.bincount(self._hyp, weights=seen, minlength=self.n_hypotheses).mean())
+                hyp_seen = float(np.bincount(self._hyp, weights=seen, minlength=self.n_hypotheses) @ self._weights)
         mask = in_view(self._unknown, T, self.intrinsics, cfg)
         unk_seen = 0
         if mask.any():

@@ -95,7 +95,7 @@ def test_a_seen_part_hypotheses_hold_the_true_pose(seen_node):
     assert min(err) < 0.015
 
 
-def test_the_score_over_hypotheses_is_their_mean():
+def test_the_score_over_hypotheses_is_their_mean_or_weighted_mean():
     from planning.nbv import ViewScorer
 
     grid, pts, normals = _scene()
@@ -107,6 +107,16 @@ def test_the_score_over_hypotheses_is_their_mean():
     two = ViewScorer(grid, K, np.stack([hidden, outside]), np.stack([normals, normals]), cfg).score(T)
     assert one > 0.3 * len(pts)
     assert two.hypothesis_unknown_seen == pytest.approx(one / 2)
+    # weighted: one seen part's single pose against another part's three poses, each part as likely
+    four = ViewScorer(
+        grid,
+        K,
+        np.stack([hidden, outside, outside, outside]),
+        np.stack([normals] * 4),
+        cfg,
+        hypothesis_weights=np.array([1.0, 1 / 3, 1 / 3, 1 / 3]),
+    ).score(T)
+    assert four.hypothesis_unknown_seen == pytest.approx(one / 2)
 
 
 def test_the_inside_of_a_seen_wall_is_not_counted_as_visible_gain():
