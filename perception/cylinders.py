@@ -332,7 +332,7 @@ def narrow_duplicates(fits: list[CylinderFit], points: np.ndarray, min_arc_deg: 
 _OFF_SURFACE_BANDS = 0.4  # see _consistent_extent
 _STEP_BANDS = 0.8  # see _residual_step
 _NARROW_SLICE = 0.5  # see _full_arc_extent
-_NARROW_KEEP = 0.8
+_NARROW_KEEP = 0.8  # see _full_arc_extent
 _COS_TANGENT = np.cos(np.radians(60.0))
 _ARC_GAP_SPACINGS = 2.0  # neighbouring voxel centroids on a surface are up to ~1.5 voxel edges apart
 # _refit_shared: a cylinder is refitted when the points it lost to the others and won from them
@@ -554,12 +554,13 @@ def _full_arc_extent(t, angle_rad, slice_m, min_per_slice=8):
     arm, 0.19 px): the fit runs on over it, and what it explains leaves the pool, the other pipe's
     points with it. Along the fit's own surface, slices cover 120-200 degrees; on the strip, 40-80,
     and between the two lie slices with few points (the pipes' flanks curve away from each other).
-    So the slices are split into pieces at those with fewer than ``min_per_slice`` points, and
-    an end piece whose slices cover on average (per point) less than ``_NARROW_SLICE`` of the
-    median slice's arc is cut off, with whatever lies beyond it. An elbow's arm runs on over the other arm's flank too,
-    but without a gap: that is how elbows are told from a T (:mod:`perception.matching`). None
-    when nothing is cut, or when the window would keep less than ``_NARROW_KEEP`` of the inliers.
-    The arc per slice is counted in 10-degree bins.
+    So the slices are split into pieces at those with fewer than ``min_per_slice`` points, and an
+    end piece whose slices cover on average (per point) less than ``_NARROW_SLICE`` of the median
+    slice's arc is cut off, with whatever lies beyond it. An elbow's arm runs on over the other
+    arm's flank too, but without a gap: that is how elbows are told from a T
+    (:mod:`perception.matching`; cut without the gap test, a T was found on an elbow). None when
+    nothing is cut, or when the window would keep less than ``_NARROW_KEEP`` of the inliers. The
+    arc per slice is counted in 10-degree bins.
     """
     lo = float(t.min())
     nb = int((float(t.max()) - lo) // slice_m) + 1

@@ -23,6 +23,7 @@ import numpy as np
 from pydantic import BaseModel, Field
 
 from perception.views import look_at
+from planning.errors import PlanningInputError
 from planning.occupancy import UNKNOWN, OccupancyGrid
 
 
@@ -223,6 +224,11 @@ class ViewScorer:
         per = len(pts) // max(groups, 1)
         self.n_hypotheses = groups
         w = np.full(groups, 1.0 / groups) if hypothesis_weights is None else np.asarray(hypothesis_weights, float)
+        if w.shape != (groups,) or not (np.all(w >= 0) and w.sum() > 0):
+            raise PlanningInputError(
+                f"hypothesis_weights must be {groups} non-negative numbers, not all 0 (one per hypothesis); "
+                f"got shape {w.shape}"
+            )
         self._weights = w / w.sum()
         hyp = np.repeat(np.arange(groups), per)
         normals = None if hypothesis_normals is None else np.asarray(hypothesis_normals, float).reshape(-1, 3)

@@ -96,6 +96,7 @@ def test_a_seen_part_hypotheses_hold_the_true_pose(seen_node):
 
 
 def test_the_score_over_hypotheses_is_their_mean_or_weighted_mean():
+    from planning.errors import PlanningInputError
     from planning.nbv import ViewScorer
 
     grid, pts, normals = _scene()
@@ -117,6 +118,8 @@ def test_the_score_over_hypotheses_is_their_mean_or_weighted_mean():
         hypothesis_weights=np.array([1.0, 1 / 3, 1 / 3, 1 / 3]),
     ).score(T)
     assert four.hypothesis_unknown_seen == pytest.approx(one / 2)
+    with pytest.raises(PlanningInputError, match="hypothesis_weights must be 2 non-negative numbers"):
+        ViewScorer(grid, K, np.stack([hidden, outside]), np.stack([normals] * 2), cfg, hypothesis_weights=[1.0])
 
 
 def test_the_inside_of_a_seen_wall_is_not_counted_as_visible_gain():
