@@ -496,12 +496,18 @@ def _finish(points, normals, idx, c, a, r, distance_m, cos_min, max_gap_m, windo
     return idx[sel], c + a * 0.5 * (lo + hi), hi - lo, lo, hi
 
 
-def _slices(t, outward, slice_m):
+def _slice_of(t, slice_m):
     """Slices of ``slice_m`` along the axis from the lowest inlier (axial offsets ``t``): their
-    start, the inliers in each and their mean ``outward`` residual (0 in an empty one)."""
+    start, their count and the slice of each inlier."""
     lo = float(t.min())
     nb = int((float(t.max()) - lo) // slice_m) + 1
-    b = np.minimum(((t - lo) / slice_m).astype(np.int64), nb - 1)
+    return lo, nb, np.minimum(((t - lo) / slice_m).astype(np.int64), nb - 1)
+
+
+def _slices(t, outward, slice_m):
+    """The slices' start (see :func:`_slice_of`), the inliers in each and their mean ``outward``
+    residual (0 in an empty one)."""
+    lo, nb, b = _slice_of(t, slice_m)
     n = np.bincount(b, minlength=nb)
     return lo, n, np.bincount(b, weights=outward, minlength=nb) / np.maximum(n, 1)
 
@@ -562,9 +568,7 @@ def _full_arc_extent(t, angle_rad, slice_m, min_per_slice=8):
     nothing is cut, or when the window would keep less than ``_NARROW_KEEP`` of the inliers. The
     arc per slice is counted in 10-degree bins.
     """
-    lo = float(t.min())
-    nb = int((float(t.max()) - lo) // slice_m) + 1
-    b = np.minimum(((t - lo) / slice_m).astype(np.int64), nb - 1)
+    lo, nb, b = _slice_of(t, slice_m)
     bins = ((angle_rad + np.pi) * (36 / (2 * np.pi))).astype(np.int64) % 36
     occupied = np.zeros(nb * 36, bool)
     occupied[b * 36 + bins] = True
