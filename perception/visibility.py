@@ -37,6 +37,12 @@ class RayEvidence:
         return self.seen_through / self.decided if self.decided else 0.0
 
 
+def _returns_vs_points(ret: np.ndarray, dist: np.ndarray, margin_m: float) -> np.ndarray:
+    """(seen through, seen at, hidden) counts of returns ``ret`` against the points' ``dist`` along the same rays."""
+    beyond, nearer = ret > dist + margin_m, ret < dist - margin_m
+    return np.array([beyond.sum(), (~beyond & ~nearer).sum(), nearer.sum()])
+
+
 def ray_evidence(
     points: np.ndarray,
     normals: np.ndarray,
@@ -56,7 +62,7 @@ def ray_evidence(
     """
     from scipy.spatial import cKDTree
 
-    through = at = hidden = 0
+    counts = np.zeros(3, np.int64)
     for origin, seen in views:
         if len(seen) == 0 or len(points) == 0:
             continue
@@ -76,10 +82,8 @@ def ray_evidence(
         near = dist * rq <= ray_radius_m
         ret = rs[idx[near]]
         rn = rq[near]
-        through += int((ret > rn + depth_margin_m).sum())
-        hidden += int((ret < rn - depth_margin_m).sum())
-        at += int((np.abs(ret - rn) <= depth_margin_m).sum())
-    return RayEvidence(through, at, hidden)
+        counts += _returns_vs_points(ret, rn, depth_margin_m)
+    return RayEvidence(*(int(c) for c in counts))
 
 
 def depth_evidence(
@@ -105,7 +109,7 @@ def depth_evidence(
     """
     from perception.depth import project_points
 
-    through = at = hidden = 0
+    counts = np.zeros(3, np.int64)
     p = np.asarray(points, float).reshape(-1, 3)
     n = np.asarray(normals, float).reshape(-1, 3)
     for depth, intrinsics, T_frame_camera in frames:
@@ -121,10 +125,8 @@ def depth_evidence(
         z = z[ok]
         seen = np.isfinite(ret) & (ret > 0)
         ret, z = ret[seen], z[seen]
-        through += int((ret > z + depth_margin_m).sum())
-        hidden += int((ret < z - depth_margin_m).sum())
-        at += int((np.abs(ret - z) <= depth_margin_m).sum())
-    return RayEvidence(through, at, hidden)
+        counts += _returns_vs_points(ret, z, depth_margin_m)
+    return RayEvidence(*(int(c) for c in counts))
 
 
 def views_of_cloud(
