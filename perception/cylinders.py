@@ -387,41 +387,37 @@ def refine_cylinder(
     c = np.asarray(center, float).copy()
     a = np.asarray(axis, float) / np.linalg.norm(axis)
     r = float(radius)
-    h = 1e-6
     r0 = max(r, 1e-3)
     pu, ru = points, rays
     wu = np.ones(len(points)) if weights is None else np.asarray(weights, float)
     for _ in range(iterations):
+        e1, e2 = perpendicular_basis(a)
+        frame = np.array([e1, e2, a])
+        # points - c in the frame (e1, e2, a): for a few thousand points one BLAS call (single-
+        # threaded at that size) is 5x faster than dot3's broadcasts
+        w = points @ frame.T - frame @ c
+        v = None
         if rays is not None:
+            v = rays @ frame.T
             # near the silhouette a ray grazes the surface: its residual is ill-conditioned and
             # would dominate the fit, so those points are left out. They are chosen by their
             # offset across the ray (|(p - c) . (a x v)| / r), which depth noise does not change:
             # choosing by the noisy incidence angle would bias the fit again.
-            side = _cross(a, rays)
-            lateral = np.abs(np.einsum("ij,ij->i", points - c, side)) / np.maximum(np.linalg.norm(side, axis=1), 1e-12)
-            use = lateral < max_lateral * r
+            across = np.abs(w[:, 0] * v[:, 1] - w[:, 1] * v[:, 0])
+            use = across < max_lateral * r * np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2)
             if use.sum() < 10:
                 use[:] = True
+            w, v = w[use], v[use]
             pu, ru = points[use], rays[use]
             wu = np.ones(len(pu)) if weights is None else np.asarray(weights, float)[use]
-        e1, e2 = perpendicular_basis(a)
-        # residuals at the estimate and at the five forward-difference steps, in one batch:
-        # (offset e1, offset e2, tilt e1, tilt e2, radius)
-        C = np.array([c, c + h * e1, c + h * e2, c, c, c])
-        A = np.array([a, a, a, a + h * e1, a + h * e2, a])
-        A /= np.linalg.norm(A, axis=1)[:, None]
-        Rr = np.array([r, r, r, r, r, r + h])
-        allres = _residuals_batch(pu, ru, C, A, Rr)
-        res = allres[0]
-        J = ((allres[1:] - res) / h).T
+        res, J = _residuals_and_jacobian(w, v, r)
         absr = np.abs(res)
         # Cauchy weights: redescending, so points of a neighbouring surface inside the band stop
         # pulling once they are clearly off (Huber's would keep pulling)
-        w = wu / (1.0 + (absr / loss_scale_m) ** 2)
-        Jw = J * w[:, None]
-        H = gram(J, w)
+        wt = wu / (1.0 + (absr / loss_scale_m) ** 2)
+        H, g = gram(J, wt), np.einsum("ni,n->i", J, wt * res)
         try:  # Levenberg-Marquardt damping keeps a badly conditioned fit from running off
-            step = -np.linalg.solve(H + 1e-3 * np.diag(np.diag(H)) + 1e-12 * np.eye(5), np.einsum("ni,n->i", Jw, res))
+            step = -np.linalg.solve(H + 1e-3 * np.diag(np.diag(H)) + 1e-12 * np.eye(5), g)
         except np.linalg.LinAlgError:
             break
         # at most a fifth of the radius per iteration for offsets and radius, ~6 deg of tilt
@@ -439,20 +435,37 @@ def refine_cylinder(
     return c, a, r, rms
 
 
-def _residuals_batch(points, rays, C, A, R):
-    """(K, N) residuals of N points for K cylinders (rows of C, A and R)."""
-    w = points[None, :, :] - C[:, None, :]  # (K, N, 3)
-    wa = np.einsum("knj,kj->kn", w, A)
-    wp = w - wa[..., None] * A[:, None, :]
-    if rays is None:
-        return np.sqrt(np.maximum(np.einsum("knj,knj->kn", wp, wp), 0.0)) - R[:, None]
-    va = dot3(rays, A)  # (N, K)
-    vp = rays[None, :, :] - va.T[..., None] * A[:, None, :]
-    Aq = np.maximum(np.einsum("knj,knj->kn", vp, vp), 1e-12)
-    B = np.einsum("knj,knj->kn", wp, vp)
-    Cq = np.einsum("knj,knj->kn", wp, wp) - (R * R)[:, None]
-    disc = np.maximum(B * B - Aq * Cq, 0.0)
-    return (B + np.sqrt(disc)) / Aq
+def _residuals_and_jacobian(w, v, r):
+    """Residuals of a cylinder of radius ``r`` and their (N, 5) Jacobian, analytic.
+
+    ``w`` (N, 3): the points relative to a point on the axis, in the frame (e1, e2, axis); ``v``:
+    their unit rays in the same frame (None: radial residuals). The parameters are those of
+    :func:`refine_cylinder`'s step: the axis point moved along e1 and e2, the axis tilted toward
+    e1 and e2, the radius. A ray's residual is (B + sqrt(D)) / A with A = |v_perp|^2,
+    B = w_perp . v_perp, D = B^2 - A (|w_perp|^2 - r^2) (see :func:`_ray_residuals`).
+    """
+    w1, w2, wa = w[:, 0], w[:, 1], w[:, 2]
+    if v is None:
+        d = np.sqrt(w1 * w1 + w2 * w2)
+        inv = 1.0 / np.maximum(d, 1e-12)
+        J = np.column_stack([-w1 * inv, -w2 * inv, -wa * w1 * inv, -wa * w2 * inv, -np.ones(len(w))])
+        return d - r, J
+    v1, v2, va = v[:, 0], v[:, 1], v[:, 2]
+    A = np.maximum(v1 * v1 + v2 * v2, 1e-12)
+    B = w1 * v1 + w2 * v2
+    C = w1 * w1 + w2 * w2 - r * r
+    D = B * B - A * C
+    hit = D > 0.0  # rays that miss are measured to their closest approach (sqrt(D) = 0)
+    sD = np.sqrt(np.where(hit, D, 0.0))
+    res = (B + sD) / A
+    zero = np.zeros(len(w))
+    dA = np.stack([zero, zero, -2 * va * v1, -2 * va * v2, zero])
+    dB = np.stack([-v1, -v2, -wa * v1 - va * w1, -wa * v2 - va * w2, zero])
+    dC = np.stack([-2 * w1, -2 * w2, -2 * wa * w1, -2 * wa * w2, np.full(len(w), -2 * r)])
+    dD = 2 * B * dB - A * dC - C * dA
+    half_inv_sD = np.where(hit, 0.5 / np.where(hit, sD, 1.0), 0.0)
+    J = (dB + dD * half_inv_sD - res * dA) / A
+    return res, J.T
 
 
 def _residuals(points, rays, c, a, r):

@@ -5,10 +5,14 @@ import pytest
 from parse_synth import view_cylinder
 
 from perception.cylinders import (
+    _radial_residuals,
+    _ray_residuals,
+    _residuals_and_jacobian,
     arc_coverage_deg,
     cylinder_hypotheses,
     extract_cylinders,
     merge_collinear,
+    perpendicular_basis,
     refine_cylinder,
 )
 from perception.filters import estimate_normals, voxel_downsample
@@ -81,6 +85,37 @@ def test_fit_at_1mm_noise_within_1mm_radius_and_half_degree(radius):
     assert _angle_deg(f.axis, axis) < 0.5
     assert abs(f.length_m - 0.25) < 0.01
     assert np.linalg.norm(f.center - [0.0, 0.0, 0.9]) < 0.005  # middle of the extent, on the axis
+
+
+@pytest.mark.parametrize("with_rays", [True, False])
+def test_the_refinements_jacobian_is_the_derivative_of_its_residuals(with_rays):
+    # the step's parameters: axis point moved along e1, e2; axis tilted toward e1, e2; radius
+    rng = np.random.default_rng(4)
+    c, a, r = np.array([0.1, 0.2, 0.9]), np.array([0.3, 0.2, 0.9]) / np.linalg.norm([0.3, 0.2, 0.9]), 0.03
+    e1, e2 = perpendicular_basis(a)
+    frame = np.array([e1, e2, a])
+    pts = c + rng.normal(size=(300, 3)) * 0.03
+    rays = pts - [0.5, 0.4, -0.3]
+    rays /= np.linalg.norm(rays, axis=1)[:, None]
+    if with_rays:
+        w, v = (pts - c) @ frame.T, rays @ frame.T
+        # the fit leaves out the rays that graze or miss the surface (offset across >= 0.9 r)
+        use = np.abs(w[:, 0] * v[:, 1] - w[:, 1] * v[:, 0]) < 0.9 * r * np.hypot(v[:, 0], v[:, 1])
+        pts, rays, w, v = pts[use], rays[use], w[use], v[use]
+        assert len(pts) > 100
+        f = lambda c_, a_, r_: _ray_residuals(pts, rays, c_, a_, r_)  # noqa: E731
+    else:
+        w, v = (pts - c) @ frame.T, None
+        f = lambda c_, a_, r_: _radial_residuals(pts, c_, a_, r_)  # noqa: E731
+    res, J = _residuals_and_jacobian(w, v, r)
+    np.testing.assert_allclose(res, f(c, a, r), atol=1e-12)
+    h = 1e-7
+    for k, (dc, da, dr) in enumerate([(e1, 0, 0), (e2, 0, 0), (0, e1, 0), (0, e2, 0), (0, 0, 1.0)]):
+        ap, am = a + h * np.asarray(da), a - h * np.asarray(da)
+        plus = f(c + h * np.asarray(dc), ap / np.linalg.norm(ap), r + h * dr)
+        minus = f(c - h * np.asarray(dc), am / np.linalg.norm(am), r - h * dr)
+        # central differences: exact to ~1e-8 relative at this step
+        np.testing.assert_allclose(J[:, k], (plus - minus) / (2 * h), rtol=1e-5, atol=1e-5)
 
 
 def test_ray_residuals_remove_the_radius_shrinkage_of_depth_noise():
