@@ -46,8 +46,10 @@ _PARALLEL_SIN = 0.5
 # A part joined in its middle is seen across the junction when it reaches this many radii of the
 # joining part beyond it on each side: an elbow's arm covers its corner, one radius past the other
 # arm's axis, and the fit of a noisy arm (its sparse tail cut, see templates._supported_node)
-# reached up to 1.35 radii in the generated scenes up to Blensor 0.19 px; a T's run reaches far beyond.
-JUNCTION_REACH_RADII = 1.75
+# reached up to 1.30 radii (bench perception's 40 scenes, Blensor 0-0.3 px); a T's run reaches far
+# beyond, but one mostly hidden past its branch was seen 1.6 radii past it (bench active, seeds 47
+# and 48, where 1.75 lost the T): the threshold lies between the two.
+JUNCTION_REACH_RADII = 1.5
 # A part the template ends at another's axis (a T's branch) is fitted at most this many radii of
 # the other beyond that axis: its fit reaches the run's side surface, 0.5 radii at most in the
 # generated scenes up to Blensor 0.19 px; a cross's second run goes on through.

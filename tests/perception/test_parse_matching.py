@@ -253,7 +253,7 @@ def _elbow(r=0.025, arm=0.11, reach_radii=1.0):
 
 def test_elbow_is_no_tee_even_when_its_noisy_arm_runs_on_past_the_corner():
     tpl = _tee()
-    for reach in (1.0, 1.6):  # 1.6 radii: the longest measured on noisy elbows at Blensor 0.19 px
+    for reach in (1.0, 1.6):  # past the reach a T's run needs (matching.JUNCTION_REACH_RADII)
         assert match_graph(tpl, build_graph(_elbow(reach_radii=reach)), CFG, np.random.default_rng(0)) == []
 
 
@@ -270,6 +270,21 @@ def test_tee_hidden_beyond_its_junction_is_a_one_sided_detection_at_its_pose_onl
     assert d.one_sided == (0,) and d.completeness == pytest.approx(0.75)  # the run counts half
     dt, dr = _errors(d.pose, T_true, d.symmetric_poses)
     assert dt < POSE_TOL_M and dr < POSE_TOL_DEG
+
+
+@pytest.mark.parametrize("reach_radii, two_sided", [(1.3, False), (1.6, True)])
+def test_a_run_seen_past_its_branch_by_more_than_an_elbows_corner_is_seen_across(reach_radii, two_sided):
+    # an elbow's arm, its sparse tail cut, reaches up to 1.3 radii past the other arm's axis (bench
+    # perception, 40 scenes, up to 0.3 px); a T's run hidden beyond its branch but for a strip was
+    # seen 1.6 radii past it (bench active): the first is one-sided, the second a whole T
+    tpl = _tee()
+    T_true = _pose(_rot([0.1, 1, 0.3], 0.6), [0.1, -0.2, 0.3])
+    run, branch = _transform_nodes(tpl, T_true)
+    run = _shorten(run, 0.11 - reach_radii * 0.025)
+    dets = match_graph(tpl, build_graph([run, branch]), CFG, np.random.default_rng(0))
+    assert len(dets) == int(two_sided)
+    if two_sided:
+        assert dets[0].completeness == pytest.approx(1.0)
 
 
 def test_pose_leans_on_the_long_run_when_the_short_branch_axis_is_noisy():
