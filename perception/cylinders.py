@@ -388,8 +388,8 @@ def refine_cylinder(
     a = np.asarray(axis, float) / np.linalg.norm(axis)
     r = float(radius)
     r0 = max(r, 1e-3)
-    pu, ru = points, rays
-    wu = np.ones(len(points)) if weights is None else np.asarray(weights, float)
+    w_all = np.ones(len(points)) if weights is None else np.asarray(weights, float)
+    use = slice(None)  # the points the last step used (all, without rays)
     for _ in range(iterations):
         e1, e2 = perpendicular_basis(a)
         frame = np.array([e1, e2, a])
@@ -408,13 +408,10 @@ def refine_cylinder(
             if use.sum() < 10:
                 use[:] = True
             w, v = w[use], v[use]
-            pu, ru = points[use], rays[use]
-            wu = np.ones(len(pu)) if weights is None else np.asarray(weights, float)[use]
         res, J = _residuals_and_jacobian(w, v, r)
-        absr = np.abs(res)
         # Cauchy weights: redescending, so points of a neighbouring surface inside the band stop
         # pulling once they are clearly off (Huber's would keep pulling)
-        wt = wu / (1.0 + (absr / loss_scale_m) ** 2)
+        wt = w_all[use] / (1.0 + (res / loss_scale_m) ** 2)
         H, g = gram(J, wt), np.einsum("ni,n->i", J, wt * res)
         try:  # Levenberg-Marquardt damping keeps a badly conditioned fit from running off
             step = -np.linalg.solve(H + 1e-3 * np.diag(np.diag(H)) + 1e-12 * np.eye(5), g)
@@ -429,7 +426,7 @@ def refine_cylinder(
         r += step[4]
         if np.abs(step).max() < 1e-6:
             break
-    res = _residuals(pu, ru, c, a, r)
+    res = _residuals(points[use], None if rays is None else rays[use], c, a, r)
     core = np.abs(res) < 3.0 * loss_scale_m
     rms = float(np.sqrt(np.mean(res[core] ** 2))) if core.any() else 0.0
     return c, a, r, rms
