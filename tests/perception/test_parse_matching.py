@@ -253,7 +253,9 @@ def _elbow(r=0.025, arm=0.11, reach_radii=1.0):
 
 def test_elbow_is_no_tee_even_when_its_noisy_arm_runs_on_past_the_corner():
     tpl = _tee()
-    for reach in (1.0, 1.6):  # past the reach a T's run needs (matching.JUNCTION_REACH_RADII)
+    # at 1.6 radii an arm passes for a run seen across its junction (JUNCTION_REACH_RADII), but then
+    # the other arm, as the branch, runs on past that run's axis, which a T's branch never does
+    for reach in (1.0, 1.6):
         assert match_graph(tpl, build_graph(_elbow(reach_radii=reach)), CFG, np.random.default_rng(0)) == []
 
 
