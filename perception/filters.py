@@ -90,7 +90,9 @@ def estimate_noise(
 
     if len(points) < min_neighbours:
         return 0.0
-    tree = cKDTree(points)
+    # a tree built for a few hundred queries: the unbalanced, uncompacted build takes 8 ms for a
+    # two-view scene's 86k voxels instead of 23, and its queries are no slower
+    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
     sel = rng.choice(len(points), min(samples, len(points)), replace=False)
     nbrs = tree.query_ball_point(points[sel], radius_m, return_sorted=False)
     sizes = np.array([len(n) for n in nbrs])
