@@ -79,29 +79,17 @@ class Cloud:
     def without_depth_edges(self, rel_jump: float = 0.01) -> Cloud:
         """The cloud with its points at depth discontinuities set to NaN (organised clouds only).
 
-        A depth pixel on an object's silhouette mixes it with what lies behind: a stereo match's
-        window fattens the nearer surface by a pixel, a time-of-flight or structured-light pixel
-        averages both. Such points lie off both surfaces, and on a cylinder they are the grazing
-        ones that widen its fit (the PCL mug: 41.8 mm with them, 40.9 mm without). A point is
-        dropped when one of its 8 neighbours is invalid or its range differs by more than
-        ``rel_jump`` of the point's. Rows stay where they were, so fields stay aligned. An
-        unorganised cloud is returned as it is.
+        The points of :func:`perception.depth.depth_edges` of the range image (silhouette pixels
+        mix both surfaces). Rows stay where they were, so fields stay aligned. An unorganised
+        cloud is returned as it is.
         """
+        from perception.depth import depth_edges
+
         if self.height <= 1:
             return self
-        if not 0 < rel_jump < 1:
-            raise ValueError(f"rel_jump must be a fraction in (0, 1); got {rel_jump}")
         r = np.linalg.norm(self.points - self.viewpoint_position, axis=1).reshape(self.height, self.width)
-        pad = np.pad(r, 1, mode="edge")
-        h, w = r.shape
-        edge = np.zeros((h, w), dtype=bool)
-        with np.errstate(invalid="ignore"):
-            for dv in (0, 1, 2):
-                for du in (0, 1, 2):
-                    n = pad[dv : dv + h, du : du + w]
-                    edge |= ~np.isfinite(n) | (np.abs(n - r) > rel_jump * r)
         points = self.points.copy()
-        points[edge.reshape(-1) & np.isfinite(r).reshape(-1)] = np.nan
+        points[depth_edges(r, rel_jump).reshape(-1)] = np.nan
         return Cloud(points, self.fields, self.width, self.height, self.viewpoint)
 
 

@@ -128,3 +128,40 @@ def cloud_to_depth(points_camera: np.ndarray, intrinsics: Intrinsics) -> np.ndar
     depth = np.zeros(intrinsics.width * intrinsics.height, dtype=np.float32)
     depth[idx[first]] = zk[first]
     return depth.reshape(intrinsics.shape)
+
+
+def depth_edges(image: np.ndarray, rel_jump: float = 0.01) -> np.ndarray:
+    """``(H, W)`` bool: the valid pixels of a depth (or range) image at a depth discontinuity.
+
+    A pixel on an object's silhouette mixes it with what lies behind: a stereo match's window
+    fattens the nearer surface by a pixel, a time-of-flight or structured-light pixel averages
+    both. Such points lie off both surfaces, and on a cylinder they are the grazing ones that
+    widen its fit (the PCL mug: 41.8 mm with them, 40.9 mm without). A pixel is an edge when one
+    of its 8 neighbours has no return (not finite or <= 0; the image's border does not count) or
+    differs from it by more than ``rel_jump`` of its value.
+
+    Raises:
+        ValueError: if ``rel_jump`` is not in (0, 1) or the image is not 2-D.
+    """
+    if not 0 < rel_jump < 1:
+        raise ValueError(f"rel_jump must be a fraction in (0, 1); got {rel_jump}")
+    z = np.asarray(image, dtype=np.float64)
+    if z.ndim != 2:
+        raise ValueError(f"a depth image must be 2-D (H, W); got shape {z.shape}")
+    with np.errstate(invalid="ignore"):
+        z = np.where(np.isfinite(z) & (z > 0), z, np.nan)
+        pad = np.pad(z, 1, mode="edge")
+        h, w = z.shape
+        edge = np.zeros((h, w), dtype=bool)
+        for dv in (0, 1, 2):
+            for du in (0, 1, 2):
+                n = pad[dv : dv + h, du : du + w]
+                edge |= ~np.isfinite(n) | (np.abs(n - z) > rel_jump * z)
+    return edge & np.isfinite(z)
+
+
+def drop_depth_edges(depth: np.ndarray, rel_jump: float = 0.01) -> np.ndarray:
+    """A copy of a depth image with its :func:`depth_edges` pixels set to 0 (no return)."""
+    out = np.array(depth, dtype=np.float32)
+    out[depth_edges(out, rel_jump)] = 0.0
+    return out

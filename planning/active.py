@@ -109,6 +109,15 @@ class ActiveConfig(BaseModel):
         0.08, gt=0, description="when unknown space blocks every grasp, the next view looks this far around the target"
     )
     sigma_q_rad: float = Field(0.002, gt=0, description="joint-encoder noise for the FK priors")
+    depth_edge_jump: float | None = Field(
+        None,
+        gt=0,
+        lt=1,
+        description="drop the depth pixels at a jump of this share of their depth from every frame (e.g. 0.01 on "
+        "a real camera, whose silhouette pixels mix two surfaces: perception.depth.depth_edges). Off by "
+        "default: the simulated cameras have no mixed pixels, and on bench active's scenes 0.01 took the "
+        "rims of the partly hidden parts too (NBV 2.70 -> 3.37 views, found in 4 views 90 -> 77 %)",
+    )
     align: bool = True
     speed_scale: float = Field(0.5, gt=0, le=1)
     wall_clearance_m: float = Field(
@@ -369,7 +378,7 @@ class ActivePerception:
         return dt
 
     def _look(self, score: ViewScore | None) -> dict:
-        from perception.depth import depth_to_cloud
+        from perception.depth import depth_to_cloud, drop_depth_edges
         from perception.parse import parse_scene
         from perception.parse_config import MatchConfig
         from perception.templates import detect
@@ -379,9 +388,11 @@ class ActivePerception:
         frame = self.camera.capture()
         q = np.asarray(self.arm.read_q(), float)
         times["capture"] = self._timed("capture", t0)
-        cloud_camera = depth_to_cloud(frame.depth, frame.intrinsics)
+        jump = self.cfg.depth_edge_jump
+        depth = frame.depth if jump is None else drop_depth_edges(frame.depth, jump)
+        cloud_camera = depth_to_cloud(depth, frame.intrinsics)
         self._clouds_camera.append(cloud_camera)
-        self._depths.append((frame.depth, frame.intrinsics))
+        self._depths.append((depth, frame.intrinsics))
         self._q.append(q)
 
         t0 = time.perf_counter()
@@ -389,7 +400,7 @@ class ActivePerception:
         times["align"] = self._timed("align", t0)
 
         t0 = time.perf_counter()
-        self.grid.integrate_depth(frame.depth, frame.intrinsics, T_base_camera[-1], stride=4, seed=self.cfg.seed)
+        self.grid.integrate_depth(depth, frame.intrinsics, T_base_camera[-1], stride=4, seed=self.cfg.seed)
         times["grid"] = self._timed("grid", t0)
 
         t0 = time.perf_counter()

@@ -73,3 +73,27 @@ def test_bad_inputs_are_rejected():
         depth_to_cloud(np.zeros((10, 10), np.float32), K)
     with pytest.raises(DepthImageError, match="metres"):
         depth_to_cloud(np.zeros(K.shape, np.uint16), K)
+
+
+def test_depth_edges_are_both_sides_of_a_jump_and_the_ring_round_a_hole():
+    from perception.depth import depth_edges, drop_depth_edges
+
+    depth = np.full((40, 50), 1.0, np.float32)
+    depth[10:20, 20:30] = 0.8  # a square 20 cm before a wall
+    depth[35, 10] = 0.0  # one pixel without a return
+    rim = np.zeros(depth.shape, bool)
+    rim[9:21, 19:31] = True
+    rim[11:19, 21:29] = False  # one pixel in and one out of the square's border
+    ring = np.zeros(depth.shape, bool)
+    ring[34:37, 9:12] = True
+    ring[35, 10] = False  # the hole itself has no point to drop
+    np.testing.assert_array_equal(depth_edges(depth), rim | ring)  # the image's own border is no edge
+    # a 20 % jump is no edge at rel_jump 0.5: only the hole's ring is
+    np.testing.assert_array_equal(depth_edges(depth, rel_jump=0.5), ring)
+    dropped = drop_depth_edges(depth)
+    assert not dropped[rim | ring].any() and (dropped[~(rim | ring)] == depth[~(rim | ring)]).all()
+    assert depth[10, 20] == np.float32(0.8)  # the input is left as it was
+    with pytest.raises(ValueError, match="rel_jump"):
+        depth_edges(depth, rel_jump=0.0)
+    with pytest.raises(ValueError, match="2-D"):
+        depth_edges(depth[None])
