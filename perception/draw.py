@@ -63,6 +63,8 @@ def draw_scene(scene, path: str | Path, title: str | None = None, max_points: in
                 ax.plot([p[i], q[i]], [p[j], q[j]], color="navy", lw=1.5, ls="--")
             for node in o.graph.nodes:
                 ax.plot(node.center[i], node.center[j], "o", color="navy", ms=6, mec="white")
+                if j == 2:  # the side view is a thin strip: labelled, the nodes' labels overlap
+                    continue
                 ax.annotate(
                     f"{node.cylinder_id}: r={node.radius_m * 1e3:.0f}mm",
                     (node.center[i], node.center[j]),
