@@ -223,14 +223,12 @@ class CollisionChecker:
             # Robot geometry fixed to the base cannot avoid the world: only moving links are checked.
             for i in np.flatnonzero(moving):
                 gm.addCollisionPair(pin.CollisionPair(int(i), int(k)))
+        self._attached, self._attached_rest_m, self._attached_ids = tuple(attached), attached_rest_m, []
         if attached:
             # A grasped object moves with the hand: fixed to the tcp's joint at its pose at attach_q.
             if attach_q is None:
                 raise PlanningInputError("attached objects need attach_q, the configuration they were grasped at")
-            data = model.createData()
-            pin.framesForwardKinematics(model, data, np.asarray(attach_q, dtype=float))
-            joint = model.frames[model.getFrameId(attach_frame)].parentJoint
-            oMi = data.oMi[joint]
+            self._attach_joint = joint = model.frames[model.getFrameId(attach_frame)].parentJoint
             # The held object leaves what it rested on: it is checked against the world's exact
             # shapes (a padded support would hold it at the start), the arm against the padded ones.
             n_arm = len(robot.collision_model.geometryObjects)
@@ -242,10 +240,9 @@ class CollisionChecker:
                     others.append(gm.addGeometryObject(pin.GeometryObject(f"exact/{ob.name}", 0, M, _coal_shape(ob))))
             else:
                 others += list(range(n_arm, len(gm.geometryObjects)))
-            for ob in attached:
-                p = ob.T_base_obstacle[:3, 3] + np.array([0.0, 0.0, attached_rest_m])
-                T = oMi.actInv(pin.SE3(ob.T_base_obstacle[:3, :3].copy(), p))
+            for ob, T in zip(attached, self._held_placements(attach_q), strict=True):
                 k = gm.addGeometryObject(pin.GeometryObject(f"attached/{ob.name}", joint, T, _coal_shape(ob)))
+                self._attached_ids.append(k)
                 for i in others:  # the hand holding it shares its joint and is skipped
                     gm.addCollisionPair(pin.CollisionPair(int(i), int(k)))
         self.n_pairs = len(gm.collisionPairs)
@@ -262,6 +259,29 @@ class CollisionChecker:
         if self.lower.shape != (model.nq,) or self.upper.shape != (model.nq,) or np.any(self.lower > self.upper):
             raise PlanningInputError(f"limits must be two ({model.nq},) arrays with lower <= upper")
         self.states_checked = 0
+
+    def _held_placements(self, attach_q) -> list:
+        """The held objects' placements in the hand's joint frame, when grasped at ``attach_q``."""
+        pin = self._pin
+        data = self.robot.model.createData()
+        pin.framesForwardKinematics(self.robot.model, data, np.asarray(attach_q, dtype=float))
+        oMi = data.oMi[self._attach_joint]
+        lift = np.array([0.0, 0.0, self._attached_rest_m])
+        return [
+            oMi.actInv(pin.SE3(ob.T_base_obstacle[:3, :3].copy(), ob.T_base_obstacle[:3, 3] + lift))
+            for ob in self._attached
+        ]
+
+    def reattach(self, attach_q) -> None:
+        """Hold the attached objects as grasped at ``attach_q`` instead: the checker then answers as
+        one built with that ``attach_q``, without the build (0.15 s for a world of 400 boxes, where
+        a pick tries the lift of each grasp candidate in turn)."""
+        if not self._attached:
+            raise PlanningInputError("reattach needs a checker built with attached objects")
+        for k, T in zip(self._attached_ids, self._held_placements(attach_q), strict=True):
+            self._gm.geometryObjects[k].placement = T
+            for gm in self._pool.getGeometryModels():  # the pool checks with its own copies
+                gm.geometryObjects[k].placement = T
 
     @property
     def nq(self) -> int:

@@ -442,6 +442,7 @@ def _plan(
     last_error: PlanningError | None = None
     target_parts = world.target_parts(tid)
     lift_world = world.without(o.name for o in target_parts)
+    lift_checker = None  # the arm holding the target, against the rest
     for grasp, q_grasp in feasible:
         t = time.perf_counter()
         try:  # the approach, solved backwards from the grasp so it stays on the grasp's IK branch
@@ -468,15 +469,18 @@ def _plan(
                 ik=ik,
                 min_distance_m=cfg.min_lift_m,
             )
-            lift_checker = CollisionChecker(
-                robot,
-                lift_world,
-                cfg.collision,
-                attached=target_parts,
-                attach_q=q_grasp,
-                attach_frame=cfg.tcp_frame,
-                attached_rest_m=cfg.rest_contact_m,
-            )
+            if lift_checker is None:
+                lift_checker = CollisionChecker(
+                    robot,
+                    lift_world,
+                    cfg.collision,
+                    attached=target_parts,
+                    attach_q=q_grasp,
+                    attach_frame=cfg.tcp_frame,
+                    attached_rest_m=cfg.rest_contact_m,
+                )
+            else:  # built once: a world with the unknown space's boxes takes ~0.15 s to build
+                lift_checker.reattach(q_grasp)
             if not lift_checker.valid(resolution.densify(lift)).all():
                 raise CartesianPathError("the lift collides")
         except CartesianPathError as e:

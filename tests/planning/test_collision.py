@@ -77,6 +77,24 @@ def test_attached_object_moves_with_the_hand(cyton):
     assert not checker.is_valid(q)
 
 
+def test_a_reattached_checker_answers_as_one_built_at_the_new_grasp(cyton):
+    rng = np.random.default_rng(0)
+    blocks = World(tuple(box(f"b{i}", (0.04,) * 3, rng.uniform([0.1, -0.2, -0.1], [0.4, 0.2, 0.2])) for i in range(60)))
+    held = box("held", (0.05, 0.05, 0.05), (0.3, 0.0, 0.05))
+    q1, q2 = cyton.neutral_q(), cyton.neutral_q() + 0.3
+    kw = dict(attached=(held,), attach_frame="tcp", attached_rest_m=0.01)
+    built_at_q2 = CollisionChecker(cyton, blocks, **kw, attach_q=q2)
+    moved = CollisionChecker(cyton, blocks, **kw, attach_q=q1)
+    Q = rng.uniform(cyton.lower, cyton.upper, (2000, cyton.nq))
+    before = moved.valid(Q)
+    moved.reattach(q2)
+    after = moved.valid(Q)
+    assert (after == built_at_q2.valid(Q)).all()  # every state, the held block's collisions included
+    assert (after != before).sum() > 50  # the held block did move
+    with pytest.raises(PlanningInputError, match="attached"):
+        CollisionChecker(cyton, blocks).reattach(q2)
+
+
 def test_bad_shapes_rejected(cyton):
     checker = CollisionChecker(cyton)
     with pytest.raises(PlanningInputError):
