@@ -30,17 +30,27 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--template", default="tee", help="pipe kind (straight, elbow, tee, cross) or a mesh file")
     parser.add_argument("--max-views", type=positive, default=4, help="view budget, the first view included")
     parser.add_argument("--look-only", action="store_true", help="stop after looking: plan no grasp, move nothing")
+    parser.add_argument(
+        "--depth-edge-jump",
+        type=float,
+        default=None,
+        help="drop the depth pixels at a jump of this share of their depth, e.g. 0.01 (silhouette pixels that "
+        "mix two surfaces; they also take the rims of partly hidden parts). Default: keep them",
+    )
     parser.add_argument("--out", type=Path, default=Path("out/pick"), help="folder for report.json")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random choice")
 
 
 def run(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
     from perception.realsense import RealSenseCamera
     from perception.templates import template_from_name
     from planning.active import ActiveConfig, ActivePerception
     from robot import load_robot
     from robot.dynamixel import DynamixelArm, DynamixelConfig
     from tools.cell import load_cell
+    from tools.errors import ToolError
     from tools.rig import load_calibration
 
     for name in ("calibration", "cell"):
@@ -53,6 +63,10 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot("cyton")
     cal.check_joints(robot)
     arm_config = DynamixelConfig.from_yaml(args.arm_config)
+    try:
+        loop_config = ActiveConfig(max_views=args.max_views, seed=args.seed, depth_edge_jump=args.depth_edge_jump)
+    except ValidationError as e:
+        raise ToolError(f"bad loop settings:\n{e}") from None
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
 
@@ -71,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
             cal.T_flange_camera,
             template,
             workcell,
-            ActiveConfig(max_views=args.max_views, seed=args.seed),
+            loop_config,
             progress=progress,
             hand_eye_cov=cal.cov,
         )

@@ -61,6 +61,15 @@ def test_no_camera_stops_the_pick_before_the_arm_is_touched(tmp_path, capsys, cy
     assert "RealSense camera is not connected" in capsys.readouterr().err
 
 
+def test_a_bad_loop_setting_stops_the_pick_before_the_hardware_is_opened(tmp_path, capsys, cyton):
+    cal = tmp_path / "cal.json"
+    cal.write_text(json.dumps({"T_flange_camera": cyton.T_flange_camera_nominal.tolist()}))
+    argv = ["pick", "--port", "/dev/does-not-exist", "--calibration", str(cal), "--cell", str(EXAMPLE)]
+    assert main([*argv, "--out", str(tmp_path / "out"), "--depth-edge-jump", "1.5"]) == 1
+    err = capsys.readouterr().err
+    assert "depth_edge_jump" in err and "less than 1" in err and "RealSense" not in err
+
+
 def test_a_loop_stopped_by_an_error_still_reports_its_views(tmp_path, monkeypatch, cyton):
     """The real rig's pick with the hardware replaced by the simulated rig: a failure after one view."""
     from contextlib import nullcontext
