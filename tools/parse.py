@@ -51,7 +51,7 @@ def load_recording_cloud(folder: Path) -> tuple[np.ndarray, np.ndarray]:
     """Fused (N, 3) points of a recording and the (N, 3) sensor position of each, world frame."""
     from tqdm import tqdm
 
-    from perception.depth import depth_to_cloud, drop_depth_edges
+    from perception.depth import depth_to_cloud
     from perception.recording import read_recording
     from robot import load_robot
 
@@ -65,8 +65,7 @@ def load_recording_cloud(folder: Path) -> tuple[np.ndarray, np.ndarray]:
     for fr in tqdm(rec.frames, desc="views", unit="view", leave=False):
         q = fr.q if offsets is None else fr.q - offsets  # the hand-eye holds for corrected readings
         T = fr.T_world_base @ robot.fk(q, flange) @ X
-        # silhouette pixels mix two surfaces, as in organised clouds (see run)
-        p = depth_to_cloud(drop_depth_edges(fr.load_depth()), rec.meta.intrinsics, T_frame_camera=T)
+        p = depth_to_cloud(fr.load_depth(), rec.meta.intrinsics, T_frame_camera=T)
         points.append(p)
         origins.append(np.broadcast_to(T[:3, 3], p.shape))
     return np.vstack(points), np.vstack(origins)
