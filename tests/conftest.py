@@ -15,6 +15,18 @@ def data_dir() -> Path:
     return Path(os.environ.get("ACTIVEPICK_DATA", REPO.parent / "shared" / "data"))
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _own_cache(tmp_path_factory):
+    """Templates and calibrations the tests make are cached in a folder of their own, not the user's
+    (``~/.cache/activepick``, which the demo reads), unless ACTIVEPICK_CACHE says where."""
+    if "ACTIVEPICK_CACHE" in os.environ:
+        yield
+        return
+    os.environ["ACTIVEPICK_CACHE"] = str(tmp_path_factory.mktemp("activepick-cache"))
+    yield
+    del os.environ["ACTIVEPICK_CACHE"]
+
+
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
     d = data_dir()
