@@ -140,6 +140,9 @@ def run(args: argparse.Namespace) -> int:
 
     # 2. the scene: a T partly hidden from the first view
     t0 = time.perf_counter()
+    # the same rig with its encoder noise restarted: a calibration made now draws from it, a cached
+    # one does not, and the rest of the run would differ between the two
+    rig = make_rig(args.seed, robot=robot)
     # from here on in true joint angles: the calibrated encoder offsets come off readings and commands
     arm, robot = cal.corrected(rig.arm, robot)
     # the loop may start from any of a few views over the box: the first that partly hides the T

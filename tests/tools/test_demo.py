@@ -21,3 +21,12 @@ def test_demo_report_holds_every_section(tmp_path):
     for name in report["pictures"]:
         assert (tmp_path / name).stat().st_size > 10_000
     assert (rc == 0) == report["stages"]["grasp"]["picked"]
+    # a second run reuses the calibration the first saved, and takes the same views to the same pick
+    # (the paths may differ: OMPL seeds once per process)
+    again = tmp_path / "again"
+    assert main(["demo", "--out", str(again), "--seed", "0"]) == rc
+    cached = json.loads((again / "report.json").read_text())["stages"]
+    assert cached["calibrate"]["source"] == "cache"
+    assert [v["q"] for v in cached["active"]["per_view"]] == [v["q"] for v in active["per_view"]]
+    assert cached["detect"] == report["stages"]["detect"]
+    assert cached["grasp"]["axis_offset_mm"] == report["stages"]["grasp"]["axis_offset_mm"]
