@@ -42,7 +42,7 @@ def facing_points(template, voxel_m: float) -> float:
     return float(least)
 
 
-def parse_config_for(template, base=None, min_part_seen: float = 0.5, band_radii: float = 0.3, max_cylinders: int = 12):
+def parse_config_for(template, base=None, min_part_seen: float = 0.5, band_radii: float = 0.3, max_cylinders: int = 24):
     """The parser's settings for finding ``template`` in a fused cloud of a pile.
 
     ``base`` (default: the parser's defaults) with, where it asks for more:
@@ -57,7 +57,11 @@ def parse_config_for(template, base=None, min_part_seen: float = 0.5, band_radii
       default 5 mm is 40 % of a 1.2 cm radius, and a first fit across a neighbour's surface
       takes a short part's points with it;
     - at least ``max_cylinders`` a cluster: in a fused cloud a pile's touching pipes are one
-      cluster, 3-6 pipes of up to two cylinders each.
+      cluster, 3-6 pipes of up to two cylinders each, and the cap counts pieces before they are
+      merged (a pipe half hidden under another comes out as two). On ``activepick bench
+      active``'s scene 23, a pile of five pipes and the T in one cluster, 12 was spent on 14
+      pieces before the T's branch was tried: of 120 fusions of its first view with two others
+      around the box, 24 completed the T in 14 more and in none fewer.
     """
     from perception.parse_config import ParseConfig
 

@@ -72,6 +72,58 @@ def test_the_loops_parse_finds_both_parts_of_a_thin_tee_in_one_view():
     assert not any(d.completeness >= 0.9 for d in with_defaults)
 
 
+@pytest.mark.slow
+def test_a_tee_in_a_pile_that_is_one_cluster_is_found_in_three_fused_views():
+    """The bench's scene 23: the T among five pipes that touch, fused from three views (true poses).
+
+    The cluster breaks into more pieces than 12 cylinders before the T's branch is tried: with the
+    loop's cap the T is complete at its pose, with 12 it is not found.
+    """
+    from perception.depth import depth_to_cloud
+    from perception.parse import parse_scene
+    from perception.sim.camera_sim import SimulatedCamera
+    from perception.sim.noise import NoiseConfig
+    from perception.sim.occlusion import HiddenTargetConfig, default_first_view, hidden_target_scene
+    from perception.sim.scene import SceneConfig
+    from perception.templates import detect
+    from perception.views import look_at
+    from robot import load_robot
+    from tools.rig import free_reach, workcell_of
+    from tools.scan import ik_reach
+
+    robot = load_robot("cyton")
+    first = default_first_view(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
+    hidden = hidden_target_scene(23, first.T_base_camera, HiddenTargetConfig(target_radius_m=0.012))
+    scene, tee = hidden.scene, hidden.scene.objects[hidden.target_index]
+    workcell = workcell_of(scene)
+    centre = workcell.box_center_base
+    views = [first.T_base_camera]
+    for az in np.radians([0.0, 90.0]):  # 65 degrees up, 0.45 m from the box's centre
+        el = np.radians(65.0)
+        views.append(
+            look_at(centre + 0.45 * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)]), centre)
+        )
+    clouds = []
+    for k, T_bc in enumerate(views):
+        camera = SimulatedCamera(
+            scene, np.eye(4), lambda T=T_bc: T, noise=NoiseConfig(model="blensor", sigma_px=0.1), seed=k
+        )
+        cloud = depth_to_cloud(camera.capture().depth, camera.intrinsics)
+        clouds.append(cloud[np.isfinite(cloud).all(axis=1)] @ T_bc[:3, :3].T + T_bc[:3, 3])
+    fused = np.concatenate(clouds)
+    fused = fused[workcell.inside(fused, 0.01)]
+    template = template_from_model(tee.model, name="tee")
+
+    def complete_at_tee(cfg) -> bool:
+        found = detect(template, parse_scene(fused, cfg), seed=0)
+        return any(
+            d.completeness >= 0.9 and np.linalg.norm(d.pose[:3, 3] - tee.T_base_object[:3, 3]) < 0.01 for d in found
+        )
+
+    assert complete_at_tee(parse_config_for(template))
+    assert not complete_at_tee(parse_config_for(template, max_cylinders=12))
+
+
 def test_the_parse_sees_the_box_inside_its_walls_only():
     from perception.sim.scene import SceneConfig, generate_scene
     from tools.rig import workcell_of
