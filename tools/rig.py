@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+_CALIBRATION_VERSION = "1"  # bump when the board calibration changes (a cached one is then made again)
+
 DEG = math.pi / 180.0
 
 
@@ -268,13 +270,14 @@ def rig_calibration(
     """This rig's board calibration: read from ``cache_dir`` when an earlier run saved it, else made.
 
     The simulated rig's hand-eye and joint errors are drawn from its seed, so the cache is keyed
-    by the robot, the rig's seed, the board views and their seed; a real rig would key it by the
-    camera's mounting instead. ``cache_dir`` None: always calibrate, save nothing; ``reuse``
-    False: calibrate and overwrite the saved one.
+    by the robot, the rig's seed, the board views and their seed, and the calibration's version
+    (``_CALIBRATION_VERSION``); a real rig would key it by the camera's mounting instead.
+    ``cache_dir`` None: always calibrate, save nothing; ``reuse`` False: calibrate and overwrite
+    the saved one.
     """
     import json
 
-    key = f"sim-{rig.robot.name}-seed{rig.seed}-views{views}-calib{seed}.json"
+    key = f"sim-{rig.robot.name}-seed{rig.seed}-views{views}-calib{seed}-v{_CALIBRATION_VERSION}.json"
     path = None if cache_dir is None else Path(cache_dir) / key
     if reuse and path is not None and path.is_file():
         return load_calibration(path, source="cache")

@@ -81,6 +81,10 @@ def test_the_rig_is_calibrated_once_then_read_from_the_cache(tmp_path, monkeypat
     # another rig (another seed: another true hand-eye) is not served this one's calibration
     with pytest.raises(AssertionError, match="calibrated again"):
         rig_calibration(make_rig(5), tmp_path / "rec3", tmp_path / "cache", views=6, seed=4)
+    # nor one made by another version of the calibration
+    monkeypatch.setattr(tools.rig, "_CALIBRATION_VERSION", "next")
+    with pytest.raises(AssertionError, match="calibrated again"):
+        rig_calibration(make_rig(4), tmp_path / "rec4", tmp_path / "cache", views=6, seed=4)
 
 
 def test_joint_offsets_for_another_arm_are_refused(tmp_path, cyton):
