@@ -13,7 +13,9 @@ detection that ends a run early is not a success there. Each run that fails gets
 the simulator's truth (the share of each T part's camera-facing surface in sight, per view):
 ``false detection`` (complete, but not at the T), ``part never in sight`` (a part never more
 than 30 % in sight in any view taken), ``seen, not detected`` (every part well in sight in some
-view, yet no complete detection).
+view, yet no complete detection). Each strategy's figures are also given per kind of scene
+(``by_scene``): those where every T part is at least half in sight from some reachable view,
+and those where some part never is (see :func:`summarise`).
 """
 
 from __future__ import annotations
@@ -136,6 +138,46 @@ def _run_one(robot, seed: int, strategy: str, budget: int, goal: float, first, h
     }
 
 
+def summarise(runs: list[dict], budget: int) -> dict:
+    """One strategy's figures over its runs; also split by how well the scene lets its T be seen.
+
+    The split is at half: the loop's parser needs half of a part's camera-facing side to fit it
+    (:func:`perception.target.parse_config_for`), so where the best reachable view shows less of
+    some part, only views that show different pieces of it, fused, can complete the T.
+    """
+
+    def figures(rs: list[dict]) -> dict:
+        # a run that never completes counts as needing one view more than the budget
+        needed = np.array([r["views"] if r["complete"] else budget + 1 for r in rs], float)
+        # the same, counting only a complete detection at the true T (a wrong one ends a run early)
+        needed_true = np.array([r["views"] if r["complete"] and r["found_at_target"] else budget + 1 for r in rs])
+        return {
+            "scenes": len(rs),
+            "views_needed_mean": float(needed.mean()),
+            "views_needed_median": float(np.median(needed)),
+            "views_needed_at_target_mean": float(needed_true.mean()),
+            "complete_within_budget": float(np.mean([r["complete"] for r in rs])),
+            "complete_at_target_within_budget": float(np.mean([r["complete"] and r["found_at_target"] for r in rs])),
+            "complete_within_4_views": float(np.mean([r["complete"] and r["views"] <= 4 for r in rs])),
+            "found_within_4_views": float(np.mean([r["found_at_target"] and r["views"] <= 4 for r in rs])),
+            "loop_s_median": float(np.median([sum(r["timings_s"].values()) for r in rs])),
+            "causes": {c: sum(r["cause"] == c for r in rs) for c in sorted({r["cause"] for r in rs})},
+        }
+
+    out = figures(runs)
+    half = [r for r in runs if min(r["best_part_visible"]) >= 0.5]
+    less = [r for r in runs if min(r["best_part_visible"]) < 0.5]
+    out["by_scene"] = {
+        name: figures(rs)
+        for name, rs in (
+            ("every part at least half in sight from some view", half),
+            ("a part less than half in sight from every view", less),
+        )
+        if rs
+    }
+    return out
+
+
 def run(args: argparse.Namespace) -> dict:
     from tqdm import tqdm
 
@@ -151,13 +193,15 @@ def run(args: argparse.Namespace) -> dict:
         raise ToolError(f"--min-part-visible must be a fraction in [0, 1]; got {args.min_part_visible}")
     robot = load_robot("cyton")
     first = default_first_view(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
-    runs, refused = [], {}
+    runs, refused, best_of = [], {}, {}
     for k in tqdm(range(args.scenes), desc="bench active", unit="scene"):
         seed = args.seed + k
 
         def accept(scene, target, seed=seed):
             ok, best = _completable(robot, seed, first, scene, target, args.min_part_visible)
-            if not ok:
+            if ok:
+                best_of[seed] = best  # the scene accepted last is the one the bench runs
+            else:
                 refused.setdefault(seed, []).append({"scene_seed": scene.seed, "best_part_visible": best})
             return ok
 
@@ -172,29 +216,14 @@ def run(args: argparse.Namespace) -> dict:
                     **run,
                     "scene_seed": hidden.scene_seed,
                     "visible_from_first_view": hidden.visible_fraction,
+                    "best_part_visible": best_of[seed],
                     "cause": _cause(run),
                 }
             )
 
-    summary = {}
-    for strategy in args.strategies:
-        rs = [r for r in runs if r["strategy"] == strategy]
-        # a run that never completes counts as needing one view more than the budget
-        needed = np.array([r["views"] if r["complete"] else args.budget + 1 for r in rs], float)
-        # the same, counting only a complete detection at the true T (a wrong one ends a run early)
-        needed_true = np.array([r["views"] if r["complete"] and r["found_at_target"] else args.budget + 1 for r in rs])
-        summary[strategy] = {
-            "scenes": len(rs),
-            "views_needed_mean": float(needed.mean()),
-            "views_needed_median": float(np.median(needed)),
-            "views_needed_at_target_mean": float(needed_true.mean()),
-            "complete_within_budget": float(np.mean([r["complete"] for r in rs])),
-            "complete_at_target_within_budget": float(np.mean([r["complete"] and r["found_at_target"] for r in rs])),
-            "complete_within_4_views": float(np.mean([r["complete"] and r["views"] <= 4 for r in rs])),
-            "found_within_4_views": float(np.mean([r["found_at_target"] and r["views"] <= 4 for r in rs])),
-            "loop_s_median": float(np.median([sum(r["timings_s"].values()) for r in rs])),
-            "causes": {c: sum(r["cause"] == c for r in rs) for c in sorted({r["cause"] for r in rs})},
-        }
+    summary = {
+        strategy: summarise([r for r in runs if r["strategy"] == strategy], args.budget) for strategy in args.strategies
+    }
     out = {
         "scenes": args.scenes,
         "first_seed": args.seed,
