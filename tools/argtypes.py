@@ -1,4 +1,4 @@
-"""Argument types for the command line: counts checked where they are parsed, named in the error."""
+"""Argument types for the command line: counts, seeds and fractions checked where parsed, named in the error."""
 
 from __future__ import annotations
 
@@ -24,3 +24,25 @@ def at_least(minimum: int) -> Callable[[str], int]:
 
 positive = at_least(1)
 non_negative = at_least(0)
+
+
+def number_in(low: float, high: float, low_open: bool = False) -> Callable[[str], float]:
+    """An argparse ``type``: a number in [low, high] (or (low, high] with ``low_open``)."""
+    interval = f"{'(' if low_open else '['}{low:g}, {high:g}]"
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a number in {interval}, got {text!r}") from None
+        if not (low < value <= high if low_open else low <= value <= high):
+            raise argparse.ArgumentTypeError(f"must be a number in {interval}, got {value:g}")
+        return value
+
+    parse.__name__ = f"number in {interval}"
+    return parse
+
+
+rng_seed = non_negative  # numpy's generators take no negative seeds
+fraction = number_in(0.0, 1.0)
+non_negative_number = number_in(0.0, float("inf"))

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from tools import __version__
+from tools.argtypes import rng_seed
 
 # target -> module. Add a line here for a new benchmark.
 BENCHES: dict[str, str] = {
@@ -34,7 +35,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     for name, module in BENCHES.items():
         p = sub.add_parser(name, help=f"benchmark {name}")
         p.add_argument("--json", type=Path, required=True, help="where to write the figures")
-        p.add_argument("--seed", type=int, default=0, help="seed of every random choice")
+        p.add_argument("--seed", type=rng_seed, default=0, help="seed of every random choice")
         p.set_defaults(_bench=module)
         importlib.import_module(module).configure(p)
 

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from tools.argtypes import positive
+from tools.argtypes import fraction, number_in, positive
 
 STRATEGIES = ("nbv", "random", "circle")
 
@@ -34,10 +34,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenes", type=positive, default=30, help="scenes (seeds 0..N-1)")
     parser.add_argument("--budget", type=positive, default=6, help="views allowed per run, the first included")
     parser.add_argument("--strategies", nargs="+", choices=STRATEGIES, default=list(STRATEGIES))
-    parser.add_argument("--goal", type=float, default=0.9, help="completeness that ends a run")
+    parser.add_argument(
+        "--goal", type=number_in(0.0, 1.0, low_open=True), default=0.9, help="completeness that ends a run"
+    )
     parser.add_argument(
         "--min-part-visible",
-        type=float,
+        type=fraction,
         default=0.3,
         help="keep a scene only if each T part is this much in sight from some reachable candidate view",
     )
@@ -185,12 +187,9 @@ def run(args: argparse.Namespace) -> dict:
     from perception.sim.scene import SceneConfig
     from perception.templates import template_from_model
     from robot import load_robot
-    from tools.errors import ToolError
     from tools.rig import free_reach
     from tools.scan import ik_reach
 
-    if not 0.0 <= args.min_part_visible <= 1.0:
-        raise ToolError(f"--min-part-visible must be a fraction in [0, 1]; got {args.min_part_visible}")
     robot = load_robot("cyton")
     first = default_first_view(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
     runs, refused, best_of = [], {}, {}

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.argtypes import non_negative, positive
+from tools.argtypes import non_negative, non_negative_number, positive
 
 LEVELS_PX = (0.0, 0.1, 0.16, 0.19, 0.3)
 TEE = {"radius_m": 0.025, "length_m": 0.22, "branch_length_m": 0.11}
@@ -32,7 +32,11 @@ TEE_SYMMETRY = np.diag([-1.0, 1.0, -1.0, 1.0])
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenes", type=positive, default=20, help="scenes per noise level")
     parser.add_argument(
-        "--levels", type=float, nargs="+", default=list(LEVELS_PX), help="Blensor disparity noise sigmas, pixels"
+        "--levels",
+        type=non_negative_number,
+        nargs="+",
+        default=list(LEVELS_PX),
+        help="Blensor disparity noise sigmas, pixels",
     )
     parser.add_argument("--objects", type=non_negative, default=3, help="random pipes besides the T")
     parser.add_argument("--min-visible", type=positive, default=300, help="points that make a true cylinder visible")

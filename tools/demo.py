@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.argtypes import positive
+from tools.argtypes import positive, rng_seed
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/demo"), help="folder for report.json and pictures")
-    parser.add_argument("--seed", type=int, default=0, help="seed of every random choice")
+    parser.add_argument("--seed", type=rng_seed, default=0, help="seed of every random choice")
     parser.add_argument("--strategy", choices=("nbv", "random", "circle"), default="nbv", help="how to choose views")
     parser.add_argument("--max-views", type=positive, default=4, help="view budget, the first view included")
     parser.add_argument(

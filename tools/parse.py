@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tools.argtypes import rng_seed
 from tools.errors import ToolError
 
 
@@ -31,7 +32,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="detect this template: a pipe kind (straight, elbow, tee, cross) or a mesh file; repeatable",
     )
     parser.add_argument("--png", type=Path, default=None, help="draw the result into this picture")
-    parser.add_argument("--seed", type=int, default=None, help="overrides the configuration's seed")
+    parser.add_argument("--seed", type=rng_seed, default=None, help="overrides the configuration's seed")
 
 
 def _calibration(rec, robot) -> tuple[np.ndarray, np.ndarray | None]:

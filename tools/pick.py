@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.argtypes import positive
+from tools.argtypes import positive, rng_seed
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +38,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "mix two surfaces; they also take the rims of partly hidden parts). Default: keep them",
     )
     parser.add_argument("--out", type=Path, default=Path("out/pick"), help="folder for report.json")
-    parser.add_argument("--seed", type=int, default=0, help="seed of every random choice")
+    parser.add_argument("--seed", type=rng_seed, default=0, help="seed of every random choice")
 
 
 def run(args: argparse.Namespace) -> int:

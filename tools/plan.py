@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tools.argtypes import rng_seed
 from tools.errors import ToolError
 
 
@@ -40,7 +41,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="add the mobile base under the arm (a Pioneer P3-DX class body) as an obstacle",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of every random choice")
+    parser.add_argument("--seed", type=rng_seed, default=0, help="seed of every random choice")
 
 
 def _read_scene(path: Path) -> dict:

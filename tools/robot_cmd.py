@@ -6,14 +6,14 @@ import argparse
 
 import numpy as np
 
-from tools.argtypes import positive
+from tools.argtypes import positive, rng_seed
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("name", nargs="?", default="cyton", help="robot name (cyton, panda, ur5, ...)")
     parser.add_argument("--frame", default=None, help="IK frame (default: tcp, else the last frame)")
     parser.add_argument("--trials", type=positive, default=20, help="IK round trips")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=rng_seed, default=0)
 
 
 def summary(robot) -> str:

@@ -23,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from perception.sim.noise import NoiseConfig
 from perception.sim.scene import SceneConfig
 from perception.sim.tracker import TrackerConfig
-from tools.argtypes import non_negative, positive
+from tools.argtypes import non_negative, positive, rng_seed
 from tools.errors import ToolError
 
 DEG = math.pi / 180.0
@@ -70,7 +70,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--tracker", action="store_true", help="record external-tracker poses of flange and board markers"
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of every random choice")
+    parser.add_argument("--seed", type=rng_seed, default=0, help="seed of every random choice")
     parser.add_argument("--objects", type=non_negative, default=5, help="pipes in the box")
     parser.add_argument("--camera", default="xtion", help="intrinsics preset: xtion, kinect, d405")
     parser.add_argument("--noise", default="blensor", choices=("none", "blensor", "nguyen"), help="depth-noise model")

@@ -1,4 +1,4 @@
-"""The command line: counts checked where they are parsed, with the option named; defaults the library's."""
+"""The command line: numbers checked where they are parsed, with the option named; defaults the library's."""
 
 import pytest
 
@@ -11,9 +11,16 @@ from tools.cli import main
         (["robot", "--trials", "-1"], "--trials: must be an integer >= 1, got -1"),
         (["bench", "sim", "--json", "x.json", "--scenes", "0"], "--scenes: must be an integer >= 1, got 0"),
         (["scan", "--sim", "--views", "two", "--out", "rec"], "--views: must be an integer >= 1, got 'two'"),
+        (["demo", "--seed", "-1"], "--seed: must be an integer >= 0, got -1"),
+        (["bench", "active", "--json", "x.json", "--goal", "1.5"], "--goal: must be a number in (0, 1], got 1.5"),
+        (["bench", "active", "--json", "x.json", "--min-part-visible", "x"], "must be a number in [0, 1], got 'x'"),
+        (
+            ["bench", "perception", "--json", "x.json", "--levels", "0.1", "-0.1"],
+            "--levels: must be a number in [0, inf]",
+        ),
     ],
 )
-def test_a_bad_count_is_refused_before_any_work(argv, named, capsys):
+def test_a_bad_number_is_refused_before_any_work(argv, named, capsys):
     with pytest.raises(SystemExit) as e:
         main(argv)
     assert e.value.code == 2 and named in capsys.readouterr().err
