@@ -330,6 +330,10 @@ class ActivePerception:
             result = self._pick(self._result(state, stop))
         return result
 
+    def effective_config(self) -> dict:
+        """The loop's and its parser's settings as they run (JSON types): for the report beside the results."""
+        return {"loop": self.cfg.model_dump(mode="json"), "parse": self.parse_config.model_dump(mode="json")}
+
     def _complete(self, detection, looked: bool) -> bool:
         """Whether the detection is complete and the place where a look-alike would differ is seen enough.
 

@@ -4,8 +4,8 @@ A Cyton with real-arm errors (encoder noise, joint zero offsets) and a wrist cam
 hand-eye is 5 mm and 2 degrees off the URDF's: calibrate on a checkerboard, look at a box whose
 T pipe is partly hidden, align, parse, detect, take next best views until the T is complete,
 plan the grasp and execute it. ``report.json`` holds every stage's result, its error against
-the simulator's truth and its time; the pictures show the fused cloud, the cylinder graph, the
-detection, the views taken and the planned path.
+the simulator's truth and its time, and the loop's and parser's settings; the pictures show
+the fused cloud, the cylinder graph, the detection, the views taken and the planned path.
 """
 
 from __future__ import annotations
@@ -228,6 +228,7 @@ def run(args: argparse.Namespace) -> int:
     }
     stages["detect"] = detection_error(result, target)
     stages["grasp"] = grasp_check(rig, result, scene, hidden.target_index)
+    report["config"] = loop.effective_config()
     report["pictures"] = draw_demo(out, result, scene, rig, template)
     report["wall_s"] = time.perf_counter() - t_start
     report["peak_rss_mb"] = peak_rss_mb()

@@ -4,7 +4,8 @@ The same loop as ``activepick demo``, through the same arm and camera protocols:
 the arm stands (place it so that the camera sees the bin), align, parse, detect, take next best
 views until the target is complete, then plan the grasp and execute it. The hand-eye comes from
 ``activepick calibrate --json``, the bin and the table from a cell file
-(``tools/config/cell_example.yaml``). ``report.json`` holds the views, the detection and the grasp.
+(``tools/config/cell_example.yaml``). ``report.json`` holds the views, the detection, the grasp and
+the loop's and parser's settings as run.
 """
 
 from __future__ import annotations
@@ -92,7 +93,11 @@ def run(args: argparse.Namespace) -> int:
         try:
             result = loop.run(pick=not args.look_only)
         except BaseException as e:  # the views taken are kept: a report of how far it got
-            report = {"error": f"{type(e).__name__}: {e}", "views": _views_json(loop.views)}
+            report = {
+                "error": f"{type(e).__name__}: {e}",
+                "views": _views_json(loop.views),
+                "config": loop.effective_config(),
+            }
             (args.out / "report.json").write_text(json.dumps(report, indent=2))
             raise
     report = {
@@ -104,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
         "grasp_planned": result.grasp is not None,
         "grasp_error": result.grasp_error,
         "timings_s": result.timings_s,
+        "config": loop.effective_config(),
     }
     (args.out / "report.json").write_text(json.dumps(report, indent=2))
     progress(f"report: {args.out / 'report.json'}")

@@ -54,3 +54,16 @@ def test_the_circle_baseline_walks_around_the_box_and_never_repeats_a_view():
     steps = np.diff(np.unwrap(az))
     # each view at a later azimuth of the circle: at least one 30-degree step on (5 degrees for the arm's errors)
     assert np.all(steps > np.radians(25)), np.degrees(steps)
+
+
+def test_the_effective_config_reads_back_into_the_settings_the_loop_runs_with():
+    import json
+
+    from perception.parse_config import ParseConfig
+
+    rig, scene, workcell, template = _rig_at_the_first_view(1, seed=3)
+    cfg = ActiveConfig(max_views=3, seed=7, depth_edge_jump=0.02)
+    loop = ActivePerception(rig.robot, rig.arm, rig.camera(scene.meshes()), rig.X_true, template, workcell, cfg)
+    written = json.loads(json.dumps(loop.effective_config()))
+    assert ActiveConfig.model_validate(written["loop"]) == cfg
+    assert ParseConfig.model_validate(written["parse"]) == loop.parse_config != ParseConfig()

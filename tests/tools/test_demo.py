@@ -18,6 +18,13 @@ def test_demo_report_holds_every_section(tmp_path):
     assert cal["translation_mm"] < 2.0 and cal["rotation_deg"] < 0.3  # vs 5 mm / 2 deg nominal error
     active = report["stages"]["active"]
     assert 1 <= active["views"] <= 4 and len(active["camera_pose_errors"]) == active["views"]
+    # the settings the loop ran with, enough to run it again: they read back into their models
+    from perception.parse_config import ParseConfig
+    from planning.active import ActiveConfig
+
+    loop_cfg = ActiveConfig.model_validate(report["config"]["loop"])
+    assert loop_cfg.seed == 0 and loop_cfg.strategy == "nbv"
+    assert ParseConfig.model_validate(report["config"]["parse"]) != ParseConfig()  # the target's, not the defaults
     for name in report["pictures"]:
         assert (tmp_path / name).stat().st_size > 10_000
     assert (rc == 0) == report["stages"]["grasp"]["picked"]
