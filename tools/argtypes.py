@@ -46,3 +46,4 @@ def number_in(low: float, high: float, low_open: bool = False) -> Callable[[str]
 rng_seed = non_negative  # numpy's generators take no negative seeds
 fraction = number_in(0.0, 1.0)
 non_negative_number = number_in(0.0, float("inf"))
+positive_number = number_in(0.0, float("inf"), low_open=True)

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from tools.argtypes import non_negative, positive
+from tools.argtypes import non_negative, non_negative_number, positive
 
 DEG = np.pi / 180.0
 
@@ -33,14 +33,23 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--projected", action="store_true", help="board corners projected + noise, not rendered + detected"
     )
     parser.add_argument(
-        "--joint-offset-deg", type=float, default=0.06, help="alignment: std of the arm's joint zero offsets, deg"
+        "--joint-offset-deg",
+        type=non_negative_number,
+        default=0.06,
+        help="alignment: std of the arm's joint zero offsets, deg",
     )
-    parser.add_argument("--encoder-deg", type=float, default=0.05, help="alignment: encoder noise, deg")
+    parser.add_argument("--encoder-deg", type=non_negative_number, default=0.05, help="alignment: encoder noise, deg")
     parser.add_argument(
-        "--link-mm", type=float, default=0.4, help="alignment: std of the true arm's joint-origin displacements, mm"
+        "--link-mm",
+        type=non_negative_number,
+        default=0.4,
+        help="alignment: std of the true arm's joint-origin displacements, mm",
     )
     parser.add_argument(
-        "--link-tilt-deg", type=float, default=0.03, help="alignment: std of the true arm's joint-origin tilts, deg"
+        "--link-tilt-deg",
+        type=non_negative_number,
+        default=0.03,
+        help="alignment: std of the true arm's joint-origin tilts, deg",
     )
     parser.add_argument("--skip-real", action="store_true", help="leave out the real data sets")
     parser.add_argument("--skip-sim", action="store_true", help="leave out the simulated sessions")

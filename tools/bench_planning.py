@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.argtypes import positive
+from tools.argtypes import positive, positive_number
 
 
 def _default_problems() -> Path:
@@ -43,7 +43,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--planner", default="RRTConnect", help="OMPL planner for both parts")
     parser.add_argument(
         "--radius-range",
-        type=float,
+        type=positive_number,
         nargs=2,
         default=None,
         metavar=("LO", "HI"),
@@ -306,6 +306,10 @@ def _mbm(args) -> dict:
 
 
 def run(args: argparse.Namespace) -> dict:
+    from perception.sim.scene import SceneConfig
+
+    if args.radius_range is not None:  # refused before the MBM part's minutes, not after
+        SceneConfig(radius_range_m=tuple(args.radius_range))
     load = os.getloadavg()
     out: dict = {"load_average_at_start": load}
     if args.part in ("all", "mbm"):

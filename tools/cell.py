@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from tools.errors import ToolError
+from tools.errors import ToolError, validation_summary
 
 EXAMPLE = Path(__file__).parent / "config" / "cell_example.yaml"
 
@@ -71,5 +71,5 @@ def load_cell(path: Path):
     except yaml.YAMLError as e:
         raise ToolError(f"cell file {path}: not YAML ({e})") from e
     except ValidationError as e:
-        raise ToolError(f"cell file {path} does not follow {EXAMPLE.name}:\n{e}") from e
+        raise ToolError(f"cell file {path} does not follow {EXAMPLE.name}: {validation_summary(e)}") from e
     return Workcell(cfg.box.T_base(), cfg.box.inner_size_m, cfg.box.wall_m, cfg.table.T_base(), cfg.table.size_m)

@@ -54,8 +54,13 @@ def main(argv: list[str] | None = None) -> int:
         print("activepick: interrupted", file=sys.stderr)
         return 130
     except Exception as e:  # the layers' own errors say what was wrong: print them, not a traceback
-        from tools.errors import user_facing
+        from pydantic import ValidationError
 
+        from tools.errors import user_facing, validation_summary
+
+        if isinstance(e, ValidationError):  # settings the options made: each field, its rule and the value
+            print(f"activepick {args.command}: bad {e.title} settings: {validation_summary(e)}", file=sys.stderr)
+            return 1
         if not user_facing(e):
             raise
         print(f"activepick {args.command}: {e}", file=sys.stderr)

@@ -29,3 +29,16 @@ def user_facing(e: BaseException) -> bool:
         if isinstance(e, root):
             return True
     return False
+
+
+def validation_summary(e) -> str:
+    """A pydantic ValidationError on one line: each field, what it must be, the value it got."""
+    out = []
+    for x in e.errors():
+        where = ".".join(map(str, x["loc"]))
+        if x["type"] == "value_error":  # the project's validators name the value themselves
+            what = x["msg"].removeprefix("Value error, ")
+        else:
+            what = f"{x['msg']}, got {x['input']!r}"
+        out.append(f"{where}: {what}" if where else what)
+    return "; ".join(out)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from tools.argtypes import rng_seed
-from tools.errors import ToolError
+from tools.errors import ToolError, validation_summary
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         cfg = load_parse_config(args.config)
     except ValidationError as e:
-        raise ToolError(f"{args.config}: bad configuration:\n{e}") from None
+        raise ToolError(f"{args.config}: bad configuration: {validation_summary(e)}") from None
     if args.seed is not None:
         cfg = cfg.model_copy(update={"seed": args.seed})
     templates = [template_from_name(name) for name in args.template]

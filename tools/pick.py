@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from robot import load_robot
     from robot.dynamixel import DynamixelArm, DynamixelConfig
     from tools.cell import load_cell
-    from tools.errors import ToolError
+    from tools.errors import ToolError, validation_summary
     from tools.rig import load_calibration
 
     for name in ("calibration", "cell"):
@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         loop_config = ActiveConfig(max_views=args.max_views, seed=args.seed, depth_edge_jump=args.depth_edge_jump)
     except ValidationError as e:
-        raise ToolError(f"bad loop settings:\n{e}") from None
+        raise ToolError(f"bad loop settings: {validation_summary(e)}") from None
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
 

@@ -23,8 +23,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from perception.sim.noise import NoiseConfig
 from perception.sim.scene import SceneConfig
 from perception.sim.tracker import TrackerConfig
-from tools.argtypes import non_negative, positive, rng_seed
-from tools.errors import ToolError
+from tools.argtypes import non_negative, non_negative_number, positive, positive_number, rng_seed
+from tools.errors import ToolError, validation_summary
 
 DEG = math.pi / 180.0
 
@@ -75,16 +75,26 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--camera", default="xtion", help="intrinsics preset: xtion, kinect, d405")
     parser.add_argument("--noise", default="blensor", choices=("none", "blensor", "nguyen"), help="depth-noise model")
     parser.add_argument(
-        "--sigma-px", type=float, default=0.1, help="blensor disparity noise, px (paper: 0.1/0.16/0.19)"
+        "--sigma-px", type=non_negative_number, default=0.1, help="blensor disparity noise, px (paper: 0.1/0.16/0.19)"
     )
-    parser.add_argument("--global-px", type=float, default=0.0, help="blensor smooth global disparity noise, px")
-    parser.add_argument("--encoder-noise-deg", type=float, default=0.05, help="encoder noise std per reading, deg")
-    parser.add_argument("--joint-offset-deg", type=float, default=0.1, help="std of the per-joint zero offsets, deg")
-    parser.add_argument("--handeye-error-mm", type=float, default=5.0, help="true minus nominal hand-eye, mm")
-    parser.add_argument("--handeye-error-deg", type=float, default=2.0, help="true minus nominal hand-eye, deg")
+    parser.add_argument(
+        "--global-px", type=non_negative_number, default=0.0, help="blensor smooth global disparity noise, px"
+    )
+    parser.add_argument(
+        "--encoder-noise-deg", type=non_negative_number, default=0.05, help="encoder noise std per reading, deg"
+    )
+    parser.add_argument(
+        "--joint-offset-deg", type=non_negative_number, default=0.1, help="std of the per-joint zero offsets, deg"
+    )
+    parser.add_argument(
+        "--handeye-error-mm", type=non_negative_number, default=5.0, help="true minus nominal hand-eye, mm"
+    )
+    parser.add_argument(
+        "--handeye-error-deg", type=non_negative_number, default=2.0, help="true minus nominal hand-eye, deg"
+    )
     parser.add_argument(
         "--distance",
-        type=float,
+        type=positive_number,
         nargs=2,
         default=(0.40, 0.55),
         metavar=("MIN", "MAX"),
@@ -111,8 +121,7 @@ def build_config(args: argparse.Namespace) -> ScanConfig:
             handeye_error_rad=args.handeye_error_deg * DEG,
         )
     except ValidationError as e:
-        problems = "; ".join(f"{'.'.join(map(str, err['loc']))}: {err['msg']}" for err in e.errors())
-        raise ToolError(f"bad scan settings: {problems}") from None
+        raise ToolError(f"bad scan settings: {validation_summary(e)}") from None
 
 
 def perturbed_pose(T: np.ndarray, trans_m: float, rot_rad: float, rng: np.random.Generator) -> np.ndarray:

@@ -1,8 +1,11 @@
 """The command line: numbers checked where they are parsed, with the option named; defaults the library's."""
 
 import pytest
+from pydantic import ValidationError
 
+from perception.sim.scene import SceneConfig
 from tools.cli import main
+from tools.errors import validation_summary
 
 
 @pytest.mark.parametrize(
@@ -36,3 +39,18 @@ def test_calibrate_uses_the_librarys_corner_noise_unless_told():
     assert default.graph.noise.corner_sigma_px == NoiseConfig().corner_sigma_px  # one default, the library's
     told = build_config(parse(["calibrate", "rec", "--json", "out.json", "--corner-sigma-px", "0.3"]))
     assert told.graph.noise.corner_sigma_px == 0.3
+
+
+def test_settings_the_options_make_that_their_model_refuses_are_one_line_naming_the_field(capsys):
+    # both radii pass their option's check; the scene's model refuses their order, before any work
+    argv = ["bench", "planning", "--json", "x.json", "--radius-range", "0.05", "0.01"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip()
+    assert (
+        err
+        == "activepick bench: bad SceneConfig settings: radius_range_m must satisfy 0 < low <= high; got (0.05, 0.01)"
+    )
+    # a field's own rule: named with the value it got
+    with pytest.raises(ValidationError) as e:
+        SceneConfig(n_objects=-2)
+    assert validation_summary(e.value) == "n_objects: Input should be greater than or equal to 0, got -2"
