@@ -74,24 +74,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--objects", type=non_negative, default=5, help="pipes in the box")
     parser.add_argument("--camera", default="xtion", help="intrinsics preset: xtion, kinect, d405")
     parser.add_argument("--noise", default="blensor", choices=("none", "blensor", "nguyen"), help="depth-noise model")
-    parser.add_argument(
-        "--sigma-px", type=non_negative_number, default=0.1, help="blensor disparity noise, px (paper: 0.1/0.16/0.19)"
-    )
-    parser.add_argument(
-        "--global-px", type=non_negative_number, default=0.0, help="blensor smooth global disparity noise, px"
-    )
-    parser.add_argument(
-        "--encoder-noise-deg", type=non_negative_number, default=0.05, help="encoder noise std per reading, deg"
-    )
-    parser.add_argument(
-        "--joint-offset-deg", type=non_negative_number, default=0.1, help="std of the per-joint zero offsets, deg"
-    )
-    parser.add_argument(
-        "--handeye-error-mm", type=non_negative_number, default=5.0, help="true minus nominal hand-eye, mm"
-    )
-    parser.add_argument(
-        "--handeye-error-deg", type=non_negative_number, default=2.0, help="true minus nominal hand-eye, deg"
-    )
+    for option, default, what in (  # sizes of the simulated errors: 0 is none
+        ("--sigma-px", 0.1, "blensor disparity noise, px (paper: 0.1/0.16/0.19)"),
+        ("--global-px", 0.0, "blensor smooth global disparity noise, px"),
+        ("--encoder-noise-deg", 0.05, "encoder noise std per reading, deg"),
+        ("--joint-offset-deg", 0.1, "std of the per-joint zero offsets, deg"),
+        ("--handeye-error-mm", 5.0, "true minus nominal hand-eye, mm"),
+        ("--handeye-error-deg", 2.0, "true minus nominal hand-eye, deg"),
+    ):
+        parser.add_argument(option, type=non_negative_number, default=default, help=what)
     parser.add_argument(
         "--distance",
         type=positive_number,
