@@ -43,15 +43,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pydantic import ValidationError
-
     from perception.realsense import RealSenseCamera
     from perception.templates import template_from_name
     from planning.active import ActiveConfig, ActivePerception
     from robot import load_robot
     from robot.dynamixel import DynamixelArm, DynamixelConfig
     from tools.cell import load_cell
-    from tools.errors import ToolError, validation_summary
     from tools.rig import load_calibration
 
     for name in ("calibration", "cell"):
@@ -64,10 +61,8 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot("cyton")
     cal.check_joints(robot)
     arm_config = DynamixelConfig.from_yaml(args.arm_config)
-    try:
-        loop_config = ActiveConfig(max_views=args.max_views, seed=args.seed, depth_edge_jump=args.depth_edge_jump)
-    except ValidationError as e:
-        raise ToolError(f"bad loop settings: {validation_summary(e)}") from None
+    # before the hardware is opened: a setting it refuses ends the pick here (the command line prints it)
+    loop_config = ActiveConfig(max_views=args.max_views, seed=args.seed, depth_edge_jump=args.depth_edge_jump)
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
 
