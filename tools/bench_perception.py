@@ -10,6 +10,11 @@ A true cylinder counts as visible when at least ``--min-visible`` fused points o
 on its surface (within 5 mm) inside its extent. It is found when a parsed cylinder has its axis
 within 5 degrees, its centre within 1 cm of the true axis line and inside the true extent, and its
 radius within 5 mm. A parsed cylinder that matches no true cylinder is false.
+
+The T's detection rate is also given for the scenes where each of its parts is at least half in
+sight (the simulator's visible share of its camera-facing side, from the better of the two views)
+and for the rest, where one part is mostly hidden: there no single parse can be expected to see
+the T, and it is the active loop's job to look again.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ LEVELS_PX = (0.0, 0.1, 0.16, 0.19, 0.3)
 TEE = {"radius_m": 0.025, "length_m": 0.22, "branch_length_m": 0.11}
 # the T model (run along x, branch along +y) is unchanged by a half turn about its branch's axis
 TEE_SYMMETRY = np.diag([-1.0, 1.0, -1.0, 1.0])
+TEE_IN_SIGHT = 0.5  # share of each T part's camera-facing side that makes the T "in sight"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -165,6 +171,17 @@ def _detection_truth(scene_model, L, detections):
     return out
 
 
+def _by_sight(hits_in_sight: int, hits: int, in_sight: list[bool]) -> dict:
+    """The T's detection rate in the scenes where each part is at least half in sight, and in the rest."""
+    n_in = sum(in_sight)
+    n_out = len(in_sight) - n_in
+    return {
+        "criterion": f"every T part >= {TEE_IN_SIGHT} of its camera-facing side in sight from one view (truth)",
+        "in_sight": {"scenes": n_in, "rate": hits_in_sight / n_in if n_in else None},
+        "partly_hidden": {"scenes": n_out, "rate": (hits - hits_in_sight) / n_out if n_out else None},
+    }
+
+
 def _pct(x, q):
     return float(np.percentile(x, q)) if len(x) else None
 
@@ -173,6 +190,7 @@ def _synthetic(args, template) -> dict:
     from tqdm import tqdm
 
     from perception.parse import parse_scene
+    from perception.sim.occlusion import target_visibility
     from perception.templates import detect
 
     per_level = {
@@ -184,6 +202,7 @@ def _synthetic(args, template) -> dict:
             "axis_err": [],
             "t_scenes": 0,
             "t_hits": 0,
+            "t_hits_in_sight": 0,
             "pose_t": [],
             "pose_r": [],
             "t_on_wrong": 0,
@@ -194,10 +213,13 @@ def _synthetic(args, template) -> dict:
         }
         for s in args.levels
     }
+    tee_in_sight = []  # per scene: every T part at least half in sight from one of the views
     for k in tqdm(range(args.scenes), desc="scenes", unit="scene"):
         seed = args.seed * 100003 + k
         scene, intr, views = _render_scene(seed, args.objects)
         tee_index = next(i for i, o in enumerate(scene.objects) if o.model.kind == "tee")
+        part_seen = [target_visibility(scene, tee_index, T, intr, render=ren).per_part for T, ren in views]
+        tee_in_sight.append(bool(np.max(part_seen, axis=0).min() >= TEE_IN_SIGHT))
         for level in args.levels:
             st = per_level[level]
             rng = np.random.default_rng(seed + int(level * 1000))
@@ -241,6 +263,7 @@ def _synthetic(args, template) -> dict:
                 st["pose_r"].append(er)
                 if et <= 0.005 and er <= 3.0:
                     st["t_hits"] += 1
+                    st["t_hits_in_sight"] += tee_in_sight[-1]
             wrong = {i for i, o in enumerate(scene.objects) if o.model.kind in ("straight", "elbow")}
             st["wrong_objects"] += len(wrong)
             st["t_on_wrong"] += sum(1 for t in det_truth if t in wrong)
@@ -267,6 +290,7 @@ def _synthetic(args, template) -> dict:
                 for kind, k in sorted(st["by_kind"].items())
             },
             "tee_detection_rate": st["t_hits"] / max(st["t_scenes"], 1),
+            "tee_detection_by_sight": _by_sight(st["t_hits_in_sight"], st["t_hits"], tee_in_sight),
             "tee_detected_any_pose_rate": len(st["pose_t"]) / max(st["t_scenes"], 1),
             "tee_pose_error": {
                 "translation_mm_median": _pct(np.array(st["pose_t"]) * 1e3, 50),
