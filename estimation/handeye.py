@@ -283,7 +283,9 @@ def calibrate_hand_eye(recording, robot, config: CalibrationConfig | None = None
         config: graph noise, ICP and observability settings.
 
     Raises:
-        NotEnoughViewsError, NotObservableError, InputError: see :func:`solve_hand_eye`.
+        NotEnoughViewsError, NotObservableError, InputError: see :func:`solve_hand_eye`; InputError
+            also when the recording declares a board and holds board images but the board is found
+            in none of them (rather than calibrating from the scans instead).
     """
     from estimation.align import align_scans, targetless_config
     from estimation.session import load_session
@@ -291,6 +293,16 @@ def calibrate_hand_eye(recording, robot, config: CalibrationConfig | None = None
     config = config or CalibrationConfig()
     s = load_session(recording, robot, config.graph.noise.encoder_sigma_rad, board=True, clouds=False)
     kin = s.joint_model(robot, config.estimate_joint_offsets)
+    images = sum(f.board_file is not None for f in recording.frames)
+    if recording.meta.board is not None and images and not s.has_board:
+        # a board recording whose board is never found would otherwise quietly become targetless
+        b = recording.meta.board
+        raise InputError(
+            f"the recording's board ({b.get('rows')} x {b.get('cols')} squares of {b.get('square_m')} m, meta.json) "
+            f"was found in none of its {images} board images: check meta.json's board against the board "
+            "(squares, not inner corners) and the images; remove the board from meta.json to calibrate from "
+            "the scans alone"
+        )
     if s.has_board:
         board = BoardObservations(s.board_points, s.intrinsics, s.corners_uv)
         tracker = TrackerObservations(s.T_tracker_marker, s.T_tracker_board) if s.has_tracker else None

@@ -294,11 +294,15 @@ def read_cloud(path: str | Path) -> Cloud:
     if not path.is_file():
         raise FileNotFoundError(f"no such cloud file: {path}")
     suffix = path.suffix.lower()
-    if suffix == ".pcd":
-        return _read_pcd(path)
-    if suffix == ".ply":
-        return _read_ply(path)
-    raise CloudFileError(f"{path}: unknown cloud extension {suffix!r}; valid: .pcd, .ply")
+    readers = {".pcd": _read_pcd, ".ply": _read_ply}
+    if suffix not in readers:
+        raise CloudFileError(f"{path}: unknown cloud extension {suffix!r}; valid: .pcd, .ply")
+    try:
+        return readers[suffix](path)
+    except CloudFileError:
+        raise
+    except (ValueError, IndexError, KeyError) as e:  # a body that does not parse as its header says
+        raise CloudFileError(f"{path}: malformed {suffix[1:].upper()} data ({e})") from None
 
 
 def write_pcd(

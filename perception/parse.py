@@ -242,7 +242,9 @@ def parse_scene(
     rays_in = _per_point_rays(pts, vp)
     rays = None
     if rays_in is not None:
-        rays = np.column_stack([np.bincount(inverse, weights=rays_in[:, k], minlength=len(vox)) for k in range(3)])
+        rays = np.column_stack(
+            [np.bincount(inverse, weights=rays_in[:, k], minlength=len(vox)) for k in range(3)]
+        ).astype(np.float64)  # float even when there are no points (bincount's empty result is int)
         rays /= np.maximum(np.linalg.norm(rays, axis=1), 1e-12)[:, None]
     voxel_of_input = np.full(len(raw), -1, np.int64)
     voxel_of_input[used] = inverse

@@ -227,7 +227,8 @@ class MatchConfig(_Stage):
 class ParseConfig(_Stage):
     """Every stage of :func:`perception.parse_scene`."""
 
-    seed: int = 0
+    seed: int = Field(0, ge=0, strict=True)
+    """Seed of every random choice (a non-negative integer, as numpy's generators take)."""
     voxel: VoxelConfig = VoxelConfig()
     normals: NormalsConfig = NormalsConfig()
     planes: PlaneConfig = PlaneConfig()
@@ -241,6 +242,7 @@ def load_parse_config(path: str | Path | None) -> ParseConfig:
 
     Raises:
         FileNotFoundError: when the file does not exist.
+        ValueError: when it is not YAML, or not a mapping of stages.
         pydantic.ValidationError: for unknown keys or bad values (the message names them).
     """
     if path is None:
@@ -249,6 +251,11 @@ def load_parse_config(path: str | Path | None) -> ParseConfig:
 
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"no such config file: {path}")
-    data = yaml.safe_load(path.read_text()) or {}
+        raise FileNotFoundError(f"no such config file: {path}" + (" (it is a folder)" if path.is_dir() else ""))
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise ValueError(f"{path}: not YAML: {str(e).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: a parse configuration is a mapping of stages (voxel, planes, ...); got {data!r}")
     return ParseConfig.model_validate(data)

@@ -153,7 +153,8 @@ def _pose_list(T: np.ndarray) -> list:
 class RecordingWriter:
     """Writes a recording folder frame by frame (``meta.json`` first, ``frames.jsonl`` appended).
 
-    Use as a context manager, or call :meth:`close`.
+    Use as a context manager, or call :meth:`close`. ``overwrite`` replaces a recording in the
+    folder: its frames, truth and ``calibration.json`` go; other files stay.
 
     Raises:
         RecordingError: if the folder already holds a recording and ``overwrite`` is False.
@@ -164,11 +165,15 @@ class RecordingWriter:
         self.meta = meta
         if (self.root / "frames.jsonl").exists():
             if not overwrite:
-                raise RecordingError(f"{self.root} already holds a recording (pass overwrite=True to replace it)")
+                raise RecordingError(
+                    f"{self.root} already holds a recording (replace it with scan --overwrite, or overwrite=True)"
+                )
             import shutil
 
             for sub in ("depth", "board", "truth"):  # the format's own folders: no stale frames survive
                 shutil.rmtree(self.root / sub, ignore_errors=True)
+            # the old recording's calibration (read by parse and plan) need not hold for the new one
+            (self.root / "calibration.json").unlink(missing_ok=True)
         (self.root / "depth").mkdir(parents=True, exist_ok=True)
         (self.root / "meta.json").write_text(json.dumps(meta.to_dict(), indent=2) + "\n")
         (self.root / "truth.json").unlink(missing_ok=True)
@@ -341,7 +346,9 @@ def read_recording(root: str | Path) -> Recording:
         meta = RecordingMeta.from_dict(json.loads((root / "meta.json").read_text()))
     except FileNotFoundError:
         raise RecordingError(f"{root} has no meta.json: not a recording") from None
-    except (KeyError, TypeError, ValueError) as e:
+    except KeyError as e:
+        raise RecordingError(f"{root / 'meta.json'} is malformed: it has no {e} entry") from None
+    except (TypeError, ValueError) as e:
         raise RecordingError(f"{root / 'meta.json'} is malformed: {e}") from None
     path = root / "frames.jsonl"
     if not path.is_file():
@@ -376,4 +383,12 @@ def read_recording(root: str | Path) -> Recording:
             )
         except (KeyError, TypeError, ValueError) as e:
             raise RecordingError(f"{path}:{n} is not a valid frame line: {e}") from None
+        q, T = frames[-1].q, frames[-1].T_world_base
+        if q.ndim != 1 or q.shape != frames[0].q.shape or not np.isfinite(q).all():
+            raise RecordingError(
+                f"{path}:{n}: q must be {len(frames[0].q)} finite joint positions like the first frame's; got {d['q']}"
+            )
+        rigid = T.shape == (4, 4) and np.isfinite(T).all() and np.allclose(T[3], [0, 0, 0, 1])
+        if not (rigid and np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6) and np.linalg.det(T[:3, :3]) > 0):
+            raise RecordingError(f"{path}:{n}: T_world_base must be a rigid 4 x 4 pose (a rotation and a translation)")
     return Recording(root, meta, tuple(frames))

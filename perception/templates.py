@@ -26,7 +26,8 @@ from perception.parse_config import MatchConfig, ParseConfig
 
 __all__ = ["Template", "default_cache_dir", "detect", "template_from_mesh", "template_from_model", "template_from_name"]
 
-_TEMPLATE_VERSION = "2"  # bump when the way templates are made changes (invalidates caches)
+_TEMPLATE_VERSION = "3"  # bump when the way templates are made changes (invalidates caches)
+_RADIAL_NORMAL_DEG = 6.0  # template node inliers' median normal angle from radial (see _curved)
 _DENSITY_WINDOW_M = 0.01  # neighbourhood along a cylinder's axis in which its inliers are counted
 _DENSE_SHARE = 0.15  # a neighbourhood with less than this share of the median count is sparse
 # a one-sided match is an elbow, not a T hidden on one side, when the views saw through its hidden
@@ -133,12 +134,12 @@ def template_from_model(
         clouds.append(pts)
         origins.append(np.broadcast_to(T[:3, 3], pts.shape))
     scene = parse_scene(np.vstack(clouds), cfg, viewpoint=np.vstack(origins))
-    if not scene.cylinders:
-        raise TemplateError(f"template {name!r}: the rendered object yields no cylinder (is it cylindrical?)")
     # the object is alone: every cylinder belongs to it, largest first, joined by the paper's rule
     from perception.graph import build_graph
 
-    cyl = sorted(scene.cylinders, key=lambda c: -c.inliers)
+    cyl = sorted((c for c in scene.cylinders if _curved(scene, c)), key=lambda c: -c.inliers)
+    if not cyl:
+        raise TemplateError(f"template {name!r}: the rendered object yields no cylinder (is it cylindrical?)")
     graph = build_graph([Node(i, c.radius_m, c.length_m, c.center, c.axis) for i, c in enumerate(cyl)])
     template = _complete(Template(name, graph), model)
     if cache_path is not None:
@@ -203,7 +204,32 @@ def template_from_name(name: str, **kwargs) -> Template:
         return template_from_model(pipe(name), **kwargs)
     if Path(name).is_file():
         return template_from_mesh(name, **kwargs)
+    if Path(name).suffix:
+        kinds = ", ".join(PIPE_KINDS)
+        raise TemplateError(f"no such mesh file: {name} (a template is a pipe kind, {kinds}, or a mesh file)")
     raise TemplateError(f"unknown template {name!r}: give a pipe kind ({', '.join(PIPE_KINDS)}) or a mesh file")
+
+
+def _curved(scene, c) -> bool:
+    """Whether the normals of cylinder ``c``'s inliers are its radial directions, as on a cylinder.
+
+    Two flat faces can pass for the top and bottom strips of a larger cylinder laid across them
+    (a fat can's end caps: 94 % of such a node's inliers had the caps' normal): near the strips'
+    middle their normal is within the inlier angle of radial, but it does not turn about the axis
+    as the points do, so its angle from radial grows across the strip (median half the strip's
+    half-arc). In the noise-free template views a true cylinder's normals are radial to within
+    the normal estimation's error: the median angle must stay under ``_RADIAL_NORMAL_DEG``.
+    """
+    from perception.cylinders import perpendicular_basis
+
+    idx = np.flatnonzero(scene.point_cylinder == c.id)
+    e1, e2 = perpendicular_basis(np.asarray(c.axis, float))
+
+    def angle(v: np.ndarray) -> np.ndarray:
+        return np.arctan2(v @ e2, v @ e1)
+
+    off = angle(scene.normals[idx]) - angle(scene.points[idx] - np.asarray(c.center))
+    return float(np.degrees(np.median(np.abs(np.angle(np.exp(1j * off)))))) <= _RADIAL_NORMAL_DEG
 
 
 def _supported_node(node: Node, u: np.ndarray) -> Node:

@@ -11,9 +11,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
-from tools.errors import ToolError
+from tools.argtypes import non_negative_number, positive_number
+from tools.errors import ToolError, check_output, check_recording
+
+AGREEING_WEIGHT = 0.5  # an edge the robust kernel weighs less disagrees with the rest (estimation.align redoes those)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -21,8 +25,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, required=True, help="where to write the poses and residuals")
     parser.add_argument("--cloud", type=Path, help="where to write the fused cloud (.ply)")
     parser.add_argument("--hand-eye", type=Path, help="a calibrate --json result to start from")
-    parser.add_argument("--encoder-sigma-deg", type=float, default=0.1, help="joint-encoder noise, deg")
-    parser.add_argument("--voxel-mm", type=float, default=2.0, help="voxel of the fused cloud, mm (0: none)")
+    parser.add_argument("--encoder-sigma-deg", type=positive_number, default=0.1, help="joint-encoder noise, deg")
+    parser.add_argument(
+        "--voxel-mm", type=non_negative_number, default=2.0, help="voxel of the fused cloud, mm (0: none)"
+    )
     parser.add_argument("--fixed-hand-eye", action="store_true", help="hold the hand-eye at its prior")
     parser.add_argument(
         "--no-joint-offsets", action="store_true", help="do not estimate the arm's per-joint zero offsets"
@@ -30,12 +36,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.recording.is_dir():
-        raise FileNotFoundError(f"recording folder not found: {args.recording}")
+    check_recording(args.recording)
     if args.cloud is not None and args.cloud.suffix.lower() != ".ply":
         raise ToolError(f"--cloud must end in .ply, got {args.cloud}")
-    if args.encoder_sigma_deg <= 0 or args.voxel_mm < 0:
-        raise ToolError("--encoder-sigma-deg must be > 0 and --voxel-mm >= 0")
+    check_output("--json", args.json)
+    if args.cloud is not None:
+        check_output("--cloud", args.cloud)
     import numpy as np
 
     from estimation.align import align_views
@@ -69,13 +75,34 @@ def run(args: argparse.Namespace) -> int:
         print(f"  pairs without enough overlap: {list(res.dropped_pairs)}")
     print("hand-eye after alignment:\n", res.T_flange_camera)
     print(res.observability.message)
+    out = {"recording": str(args.recording), **res.to_dict(), "config": config.model_dump()}
+    args.json.write_text(json.dumps(out, indent=2) + "\n")
     if args.cloud is not None:
         from perception.cloud_io import write_ply
 
-        args.cloud.parent.mkdir(parents=True, exist_ok=True)
         write_ply(args.cloud, res.fused)
         print(f"fused cloud: {len(res.fused)} points -> {args.cloud}")
-    out = {"recording": str(args.recording), **res.to_dict(), "config": config.model_dump()}
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(out, indent=2) + "\n")
+    return _scan_edges_verdict(len(rec), res.edge_weight)
+
+
+def _scan_edges_verdict(n_views: int, weights) -> int:
+    """Exit code 1, with the reason on stderr, when no scan edge agrees with the kinematics: then the
+    poses are the arm's alone (forward kinematics with the start hand-eye), not an alignment."""
+    if n_views < 2:
+        return 0
+    agree = sum(w >= AGREEING_WEIGHT for w in weights)
+    if agree == 0:
+        why = "no pair of views overlapped enough to register" if not weights else "every scan edge was rejected"
+        print(
+            f"activepick align: not aligned: {why}, so the poses are the arm's kinematics alone; "
+            "check the hand-eye (--hand-eye) and that the views overlap",
+            file=sys.stderr,
+        )
+        return 1
+    if agree < len(weights):
+        print(
+            f"activepick align: {len(weights) - agree} of {len(weights)} scan edges disagree with the rest "
+            f"(weight < {AGREEING_WEIGHT}) and hardly count",
+            file=sys.stderr,
+        )
     return 0

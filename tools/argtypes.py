@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
 
 
@@ -27,15 +28,16 @@ non_negative = at_least(0)
 
 
 def number_in(low: float, high: float, low_open: bool = False) -> Callable[[str], float]:
-    """An argparse ``type``: a number in [low, high] (or (low, high] with ``low_open``)."""
-    interval = f"{'(' if low_open else '['}{low:g}, {high:g}]"
+    """An argparse ``type``: a finite number in [low, high] (or (low, high] with ``low_open``)."""
+    interval = f"{'(' if low_open else '['}{low:g}, {high:g}{']' if math.isfinite(high) else ')'}"
 
     def parse(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"must be a number in {interval}, got {text!r}") from None
-        if not (low < value <= high if low_open else low <= value <= high):
+        inside = low < value <= high if low_open else low <= value <= high
+        if not (inside and math.isfinite(value)):
             raise argparse.ArgumentTypeError(f"must be a number in {interval}, got {value:g}")
         return value
 

@@ -11,17 +11,22 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
-from tools.errors import ToolError
+from tools.argtypes import positive_number
+from tools.errors import check_output, check_recording
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("recording", type=Path, help="recording folder (activepick scan --out)")
     parser.add_argument("--json", type=Path, required=True, help="where to write the result")
-    parser.add_argument("--encoder-sigma-deg", type=float, default=0.1, help="joint-encoder noise, deg")
+    parser.add_argument("--encoder-sigma-deg", type=positive_number, default=0.1, help="joint-encoder noise, deg")
     parser.add_argument(
-        "--corner-sigma-px", type=float, default=None, help="corner detection noise, px (default: NoiseConfig's, 0.5)"
+        "--corner-sigma-px",
+        type=positive_number,
+        default=None,
+        help="corner detection noise, px (default: NoiseConfig's, 0.5)",
     )
     parser.add_argument(
         "--no-joint-offsets", action="store_true", help="do not estimate the arm's per-joint zero offsets"
@@ -34,8 +39,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def build_config(args: argparse.Namespace):
     from estimation.config import CalibrationConfig, GraphConfig, NoiseConfig
 
-    if args.encoder_sigma_deg <= 0 or (args.corner_sigma_px is not None and args.corner_sigma_px <= 0):
-        raise ToolError("--encoder-sigma-deg and --corner-sigma-px must be > 0")
     noise = NoiseConfig(encoder_sigma_rad=math.radians(args.encoder_sigma_deg))
     if args.corner_sigma_px is not None:
         noise = noise.model_copy(update={"corner_sigma_px": args.corner_sigma_px})
@@ -47,9 +50,9 @@ def build_config(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.recording.is_dir():
-        raise FileNotFoundError(f"recording folder not found: {args.recording}")
+    check_recording(args.recording)
     config = build_config(args)
+    check_output("--json", args.json)
     import numpy as np
 
     from estimation.handeye import calibrate_hand_eye
@@ -59,6 +62,12 @@ def run(args: argparse.Namespace) -> int:
     rec = read_recording(args.recording)
     robot = load_robot(rec.meta.robot)
     res = calibrate_hand_eye(rec, robot, config)
+    if res.mode == "targetless" and any(f.tracker is not None for f in rec.frames):
+        print(
+            f"{args.recording}: its tracker samples are not used: without board images nothing ties the "
+            "tracked markers to the camera, so the hand-eye comes from the scans alone",
+            file=sys.stderr,
+        )
     np.set_printoptions(precision=5, suppress=True)
     print(f"hand-eye T_flange_camera ({res.mode}, {len(rec)} frames):")
     print(res.T_flange_camera)
@@ -75,6 +84,5 @@ def run(args: argparse.Namespace) -> int:
     for (t, r), w in zip(res.edge_residual, res.edge_weight, strict=True):
         print(f"  edge: residual {1e3 * t:.3f} mm {math.degrees(r):.4f} deg, robust weight {w:.2f}")
     out = {"recording": str(args.recording), **res.to_dict(), "config": config.model_dump()}
-    args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=2) + "\n")
     return 0

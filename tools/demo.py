@@ -25,13 +25,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=rng_seed, default=0, help="seed of every random choice")
     parser.add_argument("--strategy", choices=("nbv", "random", "circle"), default="nbv", help="how to choose views")
     parser.add_argument("--max-views", type=positive, default=4, help="view budget, the first view included")
-    parser.add_argument(
+    calibration = parser.add_mutually_exclusive_group()
+    calibration.add_argument(
         "--calibration",
         type=Path,
         default=None,
         help="hand-eye JSON to use instead of calibrating (as `activepick calibrate --json` writes it)",
     )
-    parser.add_argument(
+    calibration.add_argument(
         "--recalibrate",
         action="store_true",
         help="calibrate on the board even when this rig's calibration is cached (it is saved again)",

@@ -42,3 +42,31 @@ def validation_summary(e) -> str:
             what = f"{x['msg']}, got {x['input']!r}"
         out.append(f"{where}: {what}" if where else what)
     return "; ".join(out)
+
+
+def check_output(option: str, path) -> None:
+    """Make ``path``'s folder and refuse a path that cannot be a file, before any work is done.
+
+    Raises:
+        ToolError: naming ``option`` (e.g. ``--json``) when the folder cannot be made or the path is a folder.
+    """
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ToolError(f"{option} {path}: cannot make its folder ({e.strerror})") from None
+    if path.is_dir():
+        raise ToolError(f"{option} {path}: is a folder, not a file name")
+
+
+def check_recording(path) -> None:
+    """Refuse a path that is not a recording folder, saying what it is instead."""
+    from pathlib import Path
+
+    path = Path(path)
+    if path.is_file():
+        raise ToolError(f"{path}: a file, not a recording folder (activepick scan --out makes one)")
+    if not path.is_dir():
+        raise FileNotFoundError(f"recording folder not found: {path}")

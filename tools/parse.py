@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from tools.argtypes import rng_seed
-from tools.errors import ToolError, validation_summary
+from tools.errors import ToolError, check_output, validation_summary
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -43,6 +44,11 @@ def _calibration(rec, robot) -> tuple[np.ndarray, np.ndarray | None]:
     if calib.is_file():
         cal = load_calibration(calib).check_joints(robot)
         return cal.T_flange_camera, cal.joint_offset_rad
+    print(
+        f"{rec.root}: no calibration.json: the views are fused with the nominal hand-eye, which can be "
+        "centimetres off (calibrate the recording, or align it and parse the fused cloud)",
+        file=sys.stderr,
+    )
     if rec.meta.T_flange_camera_nominal is not None:
         return np.asarray(rec.meta.T_flange_camera_nominal, dtype=np.float64), None
     return np.asarray(robot.T_flange_camera_nominal, dtype=np.float64), None
@@ -72,11 +78,55 @@ def load_recording_cloud(folder: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.vstack(points), np.vstack(origins)
 
 
+PICTURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse, before any work, outputs that would replace an input or cannot be written."""
+
+    def same(a: Path, b: Path | None) -> bool:
+        return b is not None and a.resolve() == b.resolve()
+
+    dump = args.json.with_suffix(".config.yaml")
+    if same(args.json, args.input) or (args.png is not None and same(args.png, args.input)):
+        raise ToolError(f"{args.input}: the outputs (--json, --png) would overwrite INPUT")
+    if same(dump, args.config) or same(args.json, args.config):
+        raise ToolError(
+            f"{args.config}: --json {args.json} would overwrite the --config file (the settings used are "
+            f"written to {dump}): choose another --json"
+        )
+    if args.png is not None and args.png.suffix.lower() not in PICTURE_SUFFIXES:
+        raise ToolError(f"--png {args.png}: the picture's name must end in one of {', '.join(PICTURE_SUFFIXES)}")
+    check_output("--json", args.json)
+    if args.png is not None:
+        check_output("--png", args.png)
+
+
+def _check_points(args, points: np.ndarray, viewpoint: np.ndarray | None, max_range_m: float | None) -> None:
+    """Say how many points the parse will leave out by range, and refuse a cloud with none left."""
+    finite = np.isfinite(points).all(axis=1)
+    n_finite = int(finite.sum())
+    in_range = n_finite
+    if viewpoint is not None and max_range_m is not None and n_finite:
+        origin = viewpoint[finite] if np.ndim(viewpoint) == 2 else viewpoint
+        in_range = int(np.count_nonzero(np.linalg.norm(points[finite] - origin, axis=1) <= max_range_m))
+    if in_range == 0:
+        where = "" if n_finite == 0 else f", none within voxel.max_range_m = {max_range_m} m of the sensor"
+        raise ToolError(f"{args.input}: no points to parse ({len(points)} points, {n_finite} finite{where})")
+    if in_range < n_finite:
+        print(
+            f"{args.input}: {n_finite - in_range} of {n_finite} points lie beyond voxel.max_range_m = {max_range_m} m "
+            "of the sensor and are left out (set it in --config to keep them)",
+            file=sys.stderr,
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     if not args.input.exists():
         raise FileNotFoundError(f"no such input: {args.input}")
     if args.input.is_file() and args.input.suffix.lower() not in (".pcd", ".ply"):
         raise ToolError(f"{args.input}: INPUT must be a .pcd or .ply file or a recording folder")
+    _check_outputs(args)
 
     from pydantic import ValidationError
 
@@ -89,6 +139,8 @@ def run(args: argparse.Namespace) -> int:
         cfg = load_parse_config(args.config)
     except ValidationError as e:
         raise ToolError(f"{args.config}: bad configuration: {validation_summary(e)}") from None
+    except ValueError as e:  # not YAML, or not a mapping
+        raise ToolError(str(e)) from None
     if args.seed is not None:
         cfg = cfg.model_copy(update={"seed": args.seed})
     templates = [template_from_name(name) for name in args.template]
@@ -98,6 +150,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         cloud = read_cloud(args.input).without_depth_edges()  # organised clouds: silhouette pixels are mixed
         points, viewpoint = cloud.points, cloud.viewpoint_position
+    _check_points(args, points, viewpoint, cfg.voxel.max_range_m)
     scene = parse_scene(points, cfg, viewpoint=viewpoint)
     t0 = time.perf_counter()
     detections = []
@@ -105,7 +158,6 @@ def run(args: argparse.Namespace) -> int:
         detections += detect(tpl, scene, cfg.matching, seed=cfg.seed, viewpoint=viewpoint)
     scene = scene.with_detections(detections, time.perf_counter() - t0 if templates else None)
 
-    args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(scene.to_json(), indent=2) + "\n")
     import yaml
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from pathlib import Path
 from typing import Literal
@@ -323,4 +324,11 @@ def run(args: argparse.Namespace) -> int:
         f"{arm.time_s:.1f} s of simulated motion; views planned in {plan_s:.1f} s, "
         f"captured in {time.perf_counter() - t0:.1f} s"
     )
-    return 0
+    empty = [k for k, v in enumerate(valid) if v == 0]
+    if empty:
+        print(
+            f"activepick scan: {len(empty)} of {len(valid)} frames have no depth at all (frames {empty}): the "
+            "camera saw nothing within its range; check --distance, --camera and the simulated errors",
+            file=sys.stderr,
+        )
+    return 1 if len(empty) == len(valid) else 0

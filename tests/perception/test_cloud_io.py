@@ -1,5 +1,7 @@
 """PCD (ascii, binary, binary_compressed with LZF) and PLY reading, organised clouds with NaNs."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -68,6 +70,18 @@ def test_bad_files_raise_clear_errors(tmp_path):
     (tmp_path / "bad.pcd").write_text("VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nDATA lzma\n")
     with pytest.raises(CloudFileError, match="DATA"):
         read_cloud(tmp_path / "bad.pcd")
+    fields = "".join(f"property float {c}\n" for c in "xyz")
+    header = f"ply\nformat ascii 1.0\nelement vertex 3\n{fields}end_header\n"
+    for name, body in (("word.ply", "1 2 3\na b c\n4 5 6\n"), ("short.ply", "1 2 3\n")):
+        (tmp_path / name).write_text(header + body)
+        with pytest.raises(CloudFileError, match=re.escape(f"{name}: malformed PLY data")):
+            read_cloud(tmp_path / name)
+    (tmp_path / "word.pcd").write_text(
+        "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\n"
+        "DATA ascii\na b c\n"
+    )
+    with pytest.raises(CloudFileError, match=re.escape("word.pcd: malformed PCD data")):
+        read_cloud(tmp_path / "word.pcd")
 
 
 def test_pcl_mug_cloud_loads_like_open3d(shared_data):

@@ -85,6 +85,15 @@ def test_bad_inputs_raise_perception_errors():
         ParseConfig(cylinders={"radius_min_m": 0.05, "radius_max_m": 0.01})
 
 
+@pytest.mark.parametrize("viewpoint", [None, np.zeros(3)])
+def test_a_cloud_with_no_point_left_is_an_empty_scene(viewpoint):
+    far = np.full((5, 3), 3.0)  # beyond the 1.5 m range of a viewpoint at the origin
+    for points in (np.zeros((0, 3)), np.full((5, 3), np.nan), far):
+        sm = parse_scene(points, viewpoint=viewpoint)
+        assert not sm.planes and not sm.cylinders and not sm.objects
+        assert len(sm.voxel_of_input) == len(points)
+
+
 @pytest.mark.slow
 def test_rendered_tee_is_detected_at_its_pose():
     from perception.camera import Intrinsics

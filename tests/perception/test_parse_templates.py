@@ -66,6 +66,22 @@ def test_a_mesh_without_cylinder_parts_has_no_part_count_to_meet(tmp_path):
     assert len(template_from_mesh(path, config=one_cylinder, cache_dir=False).graph) == 1
 
 
+@pytest.mark.parametrize("radius_m, height_m", [(0.04, 0.10), (0.045, 0.12)])
+def test_a_fat_closed_can_is_one_node_not_a_second_one_across_its_flat_ends(tmp_path, radius_m, height_m):
+    """The two end caps pass for the top and bottom strips of a larger cylinder laid across them
+    (before the check: a second node of 52 / 63 mm radius, and a 41 mm mug never matched)."""
+    import open3d as o3d
+
+    path = tmp_path / "can.stl"
+    mesh = o3d.geometry.TriangleMesh.create_cylinder(radius_m, height_m, 64, 4)
+    mesh.compute_triangle_normals()
+    o3d.io.write_triangle_mesh(str(path), mesh)
+    nodes = template_from_mesh(path, cache_dir=False).graph.nodes
+    assert len(nodes) == 1
+    assert abs(nodes[0].radius_m - radius_m) < 1e-3  # mm
+    assert abs(abs(nodes[0].axis[2]) - 1.0) < 1e-3  # open3d's cylinder stands on z
+
+
 def test_a_two_node_template_is_never_matched_by_one_node_even_when_allowed():
     tee = build_graph(
         [

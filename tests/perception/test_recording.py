@@ -138,3 +138,25 @@ def test_errors_name_the_problem(tmp_path):
         read_recording(tmp_path / "a")
     with pytest.raises(RecordingError, match="truth"):
         read_truth(tmp_path / "a")
+
+
+@pytest.mark.parametrize(
+    "corrupt, message",
+    [
+        (lambda d: d.update(q=d["q"][:5]), "q must be 7 finite joint positions"),
+        (lambda d: d["q"].__setitem__(0, float("nan")), "q must be 7 finite joint positions"),
+        (lambda d: d["T_world_base"][0].__setitem__(0, 2.0), "T_world_base must be a rigid 4 x 4 pose"),
+    ],
+)
+def test_a_frame_unlike_the_others_is_refused_with_its_line(tmp_path, corrupt, message):
+    import json
+
+    with RecordingWriter(tmp_path, _meta()) as w:
+        for f in _frames(np.random.default_rng(1), n=2):
+            w.add(**f)
+    lines = (tmp_path / "frames.jsonl").read_text().splitlines()
+    d = json.loads(lines[1])
+    corrupt(d)
+    (tmp_path / "frames.jsonl").write_text(lines[0] + "\n" + json.dumps(d) + "\n")
+    with pytest.raises(RecordingError, match=r"frames\.jsonl:2: " + message):
+        read_recording(tmp_path)

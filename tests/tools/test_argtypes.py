@@ -19,8 +19,12 @@ from tools.errors import validation_summary
         (["bench", "active", "--json", "x.json", "--min-part-visible", "x"], "must be a number in [0, 1], got 'x'"),
         (
             ["bench", "perception", "--json", "x.json", "--levels", "0.1", "-0.1"],
-            "--levels: must be a number in [0, inf]",
+            "--levels: must be a number in [0, inf)",
         ),
+        (["calibrate", "rec", "--json", "x.json", "--corner-sigma-px", "nan"], "--corner-sigma-px: must be a number"),
+        (["calibrate", "rec", "--json", "x.json", "--encoder-sigma-deg", "inf"], "--encoder-sigma-deg: must be a"),
+        (["align", "rec", "--json", "x.json", "--voxel-mm", "-1"], "--voxel-mm: must be a number in [0, inf)"),
+        (["demo", "--calibration", "c.json", "--recalibrate"], "not allowed with argument --calibration"),
     ],
 )
 def test_a_bad_number_is_refused_before_any_work(argv, named, capsys):
