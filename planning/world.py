@@ -118,17 +118,26 @@ class World:
 
 
 def pose_from_axis(center, axis) -> np.ndarray:
-    """A pose at ``center`` whose z axis is ``axis`` (x, y completed deterministically)."""
-    z = np.asarray(axis, dtype=float)
-    n = np.linalg.norm(z)
+    """A pose at ``center`` whose z axis is ``axis`` (x, y completed deterministically).
+
+    Raises:
+        PlanningInputError: unless ``center`` is 3 finite numbers and ``axis`` a non-zero 3-vector.
+    """
+    try:
+        z, c = np.asarray(axis, dtype=float), np.asarray(center, dtype=float)
+    except (TypeError, ValueError):
+        raise PlanningInputError(f"center and axis must be 3 numbers each, got {center} and {axis}") from None
+    if c.shape != (3,) or not np.all(np.isfinite(c)):
+        raise PlanningInputError(f"center must be 3 finite numbers, got {center}")
+    n = np.linalg.norm(z) if z.shape == (3,) else np.nan
     if not np.isfinite(n) or n < 1e-12:
-        raise PlanningInputError(f"axis must be a non-zero vector, got {axis}")
+        raise PlanningInputError(f"axis must be a non-zero 3-vector, got {axis}")
     z = z / n
     helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     x = np.cross(helper, z)
     x /= np.linalg.norm(x)
     T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, np.asarray(center, dtype=float)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, c
     return T
 
 
@@ -236,7 +245,10 @@ def _cylinder_obstacle(name: str, c: Mapping[str, Any], target: str, role: str) 
     if center is None and "T_base_cylinder" in c:
         T = np.asarray(c["T_base_cylinder"], dtype=float)
     else:
-        T = pose_from_axis(center, c["axis"])
+        try:
+            T = pose_from_axis(center, c.get("axis"))
+        except PlanningInputError as e:
+            raise PlanningInputError(f"cylinder {name}: {e}") from None
     radius = float(c.get("radius_m", c.get("radius", 0.0)))
     length = float(c.get("length_m", c.get("length", 0.0)))
     return Obstacle(name, "cylinder", (radius, length), T, target=target, role=role)

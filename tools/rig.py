@@ -221,7 +221,7 @@ def load_calibration(path: Path, source: str = "file") -> Calibration:
         raise ToolError(f"calibration {path}: not JSON ({e})") from e
     if not isinstance(d, dict) or "T_flange_camera" not in d:
         raise ToolError(f"calibration {path}: no 'T_flange_camera' (write one with `activepick calibrate --json`)")
-    T = np.asarray(d["T_flange_camera"], float)
+    T = _numbers(d["T_flange_camera"])
     rigid = (
         T.shape == (4, 4)
         and np.all(np.isfinite(T))
@@ -230,24 +230,30 @@ def load_calibration(path: Path, source: str = "file") -> Calibration:
         and np.linalg.det(T[:3, :3]) > 0
     )
     if not rigid:
-        raise ToolError(f"calibration {path}: T_flange_camera must be a 4x4 rigid transform, got {T.tolist()}")
+        got = d["T_flange_camera"]
+        raise ToolError(f"calibration {path}: T_flange_camera must be a 4x4 rigid transform, got {got}")
     cov = d.get("cov")
     if cov is not None:
-        cov = np.asarray(cov, float)
+        cov = _numbers(cov)
         if cov.shape != (6, 6) or not np.all(np.isfinite(cov)) or not np.allclose(cov, cov.T, atol=1e-12):
             raise ToolError(f"calibration {path}: cov must be a symmetric 6x6 matrix, got shape {cov.shape}")
     offsets = d.get("joint_offsets_deg")
     if offsets is not None:
-        try:
-            offsets = np.radians(np.asarray(offsets, float))
-        except (TypeError, ValueError):
-            offsets = np.full(1, np.nan)  # refused just below, with the value named
+        offsets = np.radians(_numbers(offsets))
         if offsets.ndim != 1 or not np.all(np.isfinite(offsets)):
             raise ToolError(
                 f"calibration {path}: joint_offsets_deg must be a list of finite numbers, got {d['joint_offsets_deg']}"
             )
     rest = {k: v for k, v in d.items() if k not in ("T_flange_camera", "cov")}
     return Calibration(T, cov, source, path, rest, offsets)
+
+
+def _numbers(value) -> np.ndarray:
+    """``value`` as a float array; NaN (refused by the checks after) when it is not numbers."""
+    try:
+        return np.asarray(value, float)
+    except (TypeError, ValueError):
+        return np.full(1, np.nan)
 
 
 def calibration_cache_dir() -> Path:

@@ -115,3 +115,19 @@ def test_hand_checker_agrees_with_the_full_arm(cyton):
     far[:3, 3] += [0.3, 0.0, 0.0]
     assert list(hand.free(np.stack([T, far]))) == [False, True]
     assert not CollisionChecker(cyton, block).is_valid(q)
+
+
+@pytest.mark.parametrize(
+    "center, axis, match",
+    [
+        ((0.3, 0.02), (0, 0, 1), "center must be 3 finite numbers"),
+        ((0.3, 0.0, float("nan")), (0, 0, 1), "center must be 3 finite numbers"),
+        ((0.3, 0.0, 0.0), (0, 0), "axis must be a non-zero 3-vector"),
+        ((0.3, 0.0, 0.0), "up", "center and axis must be 3 numbers each"),
+    ],
+)
+def test_a_cylinder_pose_from_bad_numbers_is_refused(center, axis, match):
+    from planning.world import pose_from_axis
+
+    with pytest.raises(PlanningInputError, match=match):
+        pose_from_axis(center, axis)

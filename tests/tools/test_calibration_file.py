@@ -43,6 +43,8 @@ def test_calibrated_joint_offsets_are_read_in_radians(tmp_path):
         ("not json", "not JSON"),
         (json.dumps({"mode": "board"}), "no 'T_flange_camera'"),
         (json.dumps({"T_flange_camera": (2 * np.eye(4)).tolist()}), "rigid transform"),
+        (json.dumps({"T_flange_camera": "abc"}), "rigid transform, got abc"),
+        (json.dumps({"T_flange_camera": np.eye(4).tolist(), "cov": "x"}), "6x6"),
         (json.dumps({"T_flange_camera": np.eye(4).tolist(), "cov": np.eye(3).tolist()}), "6x6"),
         (json.dumps({"T_flange_camera": np.eye(4).tolist(), "joint_offsets_deg": [0.1, None]}), "joint_offsets_deg"),
         (json.dumps({"T_flange_camera": np.eye(4).tolist(), "joint_offsets_deg": [0.1, "a"]}), "joint_offsets_deg"),
