@@ -435,6 +435,7 @@ def _plan(
                 feasible += [(candidates[k], q) for q in kept]
             else:
                 stats["grasp_in_collision"] += 1
+    stats["free_arm_poses"] = len(feasible)  # the approach and lift counts below are of these
     t_ik = time.perf_counter() - t
     t_motion = 0.0
     motion_cfg = cfg.motion
@@ -555,6 +556,7 @@ def _plan(
     raise NoReachableGrasp(
         f"no reachable grasp of {tid!r}: {n_sampled} candidates, {n_reach} within the arm's reach, {n_hand} with "
         f"the hand free along the approach{blocked}; {stats['candidates']} tried with IK, {stats['ik_solved']} "
-        f"solved, {stats['grasp_in_collision']} of those with the arm in collision, {stats['approach_failed']} "
-        f"without a free straight approach, {stats['lift_failed']} without a free lift"
+        f"solved, {stats['grasp_in_collision']} of those with the arm in collision; of the "
+        f"{stats['free_arm_poses']} free arm poses (up to {cfg.ik_solutions} IK branches a candidate), "
+        f"{stats['approach_failed']} without a free straight approach, {stats['lift_failed']} without a free lift"
     )

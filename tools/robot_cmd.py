@@ -7,6 +7,7 @@ import argparse
 import numpy as np
 
 from tools.argtypes import positive, rng_seed
+from tools.errors import ToolError
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -49,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
 
     robot = load_robot(args.name)
     frame = args.frame or ("tcp" if "tcp" in robot.frame_names else robot.frame_names[-1])
+    if frame not in robot.frame_names:
+        raise ToolError(f"--frame {frame}: {args.name} has no such frame; its frames: {', '.join(robot.frame_names)}")
     print(summary(robot))
     q0 = robot.neutral_q()
     p = robot.fk(q0, frame)[:3, 3]

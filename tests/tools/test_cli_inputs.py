@@ -116,3 +116,9 @@ def test_a_scan_whose_frames_hold_no_depth_fails(tmp_path, capsys):
     argv = ["scan", "--sim", "--views", "2", "--camera", "d405", "--distance", "0.1", "0.2", "--objects", "1"]
     assert main([*argv, "--out", str(tmp_path / "rec")]) == 1
     assert "2 of 2 frames have no depth at all" in capsys.readouterr().err
+
+
+def test_robot_names_a_missing_frame_before_printing_anything(capsys):
+    assert main(["robot", "cyton", "--frame", "nosuch"]) == 1
+    out = capsys.readouterr()
+    assert out.out == "" and "--frame nosuch: cyton has no such frame" in out.err
