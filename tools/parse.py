@@ -46,7 +46,7 @@ def _calibration(rec, robot) -> tuple[np.ndarray, np.ndarray | None]:
         return cal.T_flange_camera, cal.joint_offset_rad
     print(
         f"{rec.root}: no calibration.json: the views are fused with the nominal hand-eye, which can be "
-        "centimetres off (calibrate the recording, or align it and parse the fused cloud)",
+        "centimetres off (write `activepick calibrate --json` there, or align the views and parse the fused cloud)",
         file=sys.stderr,
     )
     if rec.meta.T_flange_camera_nominal is not None:
