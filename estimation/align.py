@@ -37,6 +37,8 @@ class AlignmentResult:
         fused: (N, 3) all views' points in the base frame (voxel-downsampled).
         icp_s, solve_s, total_s: times.
         joint_offsets: (n,) the arm's estimated zero offsets (reading minus truth), rad, when estimated.
+        fused_sensors: (N, 3) the position of the camera that saw each fused point, when asked
+            (``AlignmentConfig.fused_sensors``): what a parse of the cloud needs for its viewing rays.
     """
 
     T_base_camera: tuple[np.ndarray, ...]
@@ -54,6 +56,7 @@ class AlignmentResult:
     solve_s: float
     total_s: float
     joint_offsets: np.ndarray | None = None
+    fused_sensors: np.ndarray | None = None
 
     def to_dict(self) -> dict:
         """A JSON-ready summary (without the cloud)."""
@@ -81,20 +84,45 @@ class AlignmentResult:
         }
 
 
-def fuse(clouds_camera: Sequence[np.ndarray], T_base_camera: Sequence[np.ndarray], voxel_m: float) -> np.ndarray:
-    """All views' points in the base frame, voxel-downsampled (``voxel_m`` = 0: kept as they are)."""
+def _in_base(clouds_camera: Sequence[np.ndarray], T_base_camera: Sequence[np.ndarray]) -> np.ndarray:
     # einsum, not matmul: a (N, 3) @ (3, 3) product gains nothing from BLAS threads on a busy machine
-    pts = np.concatenate(
+    return np.concatenate(
         [
             np.einsum("ij,nj->ni", T[:3, :3], np.asarray(c, dtype=np.float64)) + T[:3, 3]
             for c, T in zip(clouds_camera, T_base_camera, strict=True)
         ]
     )
+
+
+def fuse(clouds_camera: Sequence[np.ndarray], T_base_camera: Sequence[np.ndarray], voxel_m: float) -> np.ndarray:
+    """All views' points in the base frame, voxel-downsampled (``voxel_m`` = 0: kept as they are)."""
+    pts = _in_base(clouds_camera, T_base_camera)
     if voxel_m <= 0:
         return pts
     from kiss_icp.voxelization import voxel_down_sample
 
     return np.asarray(voxel_down_sample(pts, voxel_m))
+
+
+def fuse_with_sensors(
+    clouds_camera: Sequence[np.ndarray], T_base_camera: Sequence[np.ndarray], voxel_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`fuse`'s points, and for each the position of the camera that saw it (base frame).
+
+    The same points as KISS-ICP's voxel filter keeps in :func:`fuse` (the first of each voxel, in
+    view order; tested), chosen here with numpy to know each one's view: 0.2-0.35 s more on three
+    views (measured), so only when asked (``AlignmentConfig.fused_sensors``).
+    """
+    pts = _in_base(clouds_camera, T_base_camera)
+    eyes = np.repeat(np.array([T[:3, 3] for T in T_base_camera]), [len(c) for c in clouds_camera], axis=0)
+    if voxel_m <= 0 or len(pts) == 0:
+        return pts, eyes
+    cell = np.floor(pts / voxel_m).astype(np.int64)
+    cell -= cell.min(axis=0)
+    if cell.max() < 1 << 21:  # three 21-bit cell indices in one int64: a 1-D unique, 5x faster
+        cell = (cell[:, 0] << 42) | (cell[:, 1] << 21) | cell[:, 2]
+    _, first = np.unique(cell, axis=0 if cell.ndim == 2 else None, return_index=True)
+    return pts[first], eyes[first]
 
 
 def align_scans(
@@ -205,7 +233,10 @@ def align_scans(
         config.graph.observability,
         calibrated_prior=hand_eye_cov is not None or not config.estimate_hand_eye,
     )
-    fused = fuse(clouds_camera, T_cam, config.fused_voxel_m)
+    if config.fused_sensors:
+        fused, sensors = fuse_with_sensors(clouds_camera, T_cam, config.fused_voxel_m)
+    else:
+        fused, sensors = fuse(clouds_camera, T_cam, config.fused_voxel_m), None
     return AlignmentResult(
         T_base_camera=tuple(T_cam),
         cov_camera=sol.cov_camera,
@@ -218,6 +249,7 @@ def align_scans(
         dropped_pairs=dropped,
         fk_residual=sol.fk_residual,
         fused=fused,
+        fused_sensors=sensors,
         icp_s=icp_s,
         solve_s=solve_s,
         total_s=time.perf_counter() - t_start,

@@ -180,6 +180,9 @@ class AlignmentConfig(_Model):
     icp: IcpConfig = IcpConfig()
     estimate_hand_eye: bool = Field(True, description="keep the hand-eye an unknown (else held at its prior)")
     fused_voxel_m: float = Field(0.002, ge=0, description="voxel of the fused cloud, m (0: no downsampling)")
+    fused_sensors: bool = Field(
+        False, description="also give each fused point its camera's position (its viewing ray; tenths of a second)"
+    )
     estimate_joint_offsets: bool = Field(
         True, description="align_views: the arm's per-joint zero offsets are unknowns (see CalibrationConfig)"
     )

@@ -76,6 +76,21 @@ class Cloud:
         """(3,) sensor origin recorded in the file, in the cloud's frame."""
         return np.asarray(self.viewpoint[:3], float)
 
+    @property
+    def point_viewpoints(self) -> np.ndarray | None:
+        """(N, 3) each point's sensor position (PCL's ``vp_x vp_y vp_z`` fields, as a fused multi-view
+        cloud holds them), or None when the file has none."""
+        if not all(k in self.fields for k in ("vp_x", "vp_y", "vp_z")):
+            return None
+        return np.column_stack([self.fields[k] for k in ("vp_x", "vp_y", "vp_z")]).astype(np.float64)
+
+    @property
+    def sensors(self) -> np.ndarray:
+        """What to parse the cloud with as its viewpoint: :attr:`point_viewpoints` when the file has
+        them, else :attr:`viewpoint_position` (a PLY without them: the frame's origin)."""
+        per_point = self.point_viewpoints
+        return self.viewpoint_position if per_point is None else per_point
+
     def without_depth_edges(self, rel_jump: float = 0.01) -> Cloud:
         """The cloud with its points at depth discontinuities set to NaN (organised clouds only).
 
@@ -358,16 +373,26 @@ def write_pcd(
     Path(path).write_bytes(out)
 
 
-def write_ply(path: str | Path, points: np.ndarray, normals: np.ndarray | None = None) -> None:
-    """Write a binary little-endian PLY of float64 points (and float32 normals when given)."""
+def write_ply(
+    path: str | Path, points: np.ndarray, normals: np.ndarray | None = None, viewpoints: np.ndarray | None = None
+) -> None:
+    """Write a binary little-endian PLY of float64 points (and float32 normals when given).
+
+    ``viewpoints``: (N, 3) the position of the sensor that saw each point, written as PCL's
+    per-point viewpoint fields ``vp_x vp_y vp_z`` (read back as :attr:`Cloud.point_viewpoints`).
+    """
     points = np.asarray(points, np.float64)
     props = [("x", "<f8"), ("y", "<f8"), ("z", "<f8")]
     if normals is not None:
         props += [("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")]
+    if viewpoints is not None:
+        props += [("vp_x", "<f8"), ("vp_y", "<f8"), ("vp_z", "<f8")]
     rec = np.empty(len(points), dtype=props)
     rec["x"], rec["y"], rec["z"] = points.T
     if normals is not None:
         rec["nx"], rec["ny"], rec["nz"] = np.asarray(normals, np.float32).T
+    if viewpoints is not None:
+        rec["vp_x"], rec["vp_y"], rec["vp_z"] = np.asarray(viewpoints, np.float64).reshape(points.shape).T
     names = {"<f8": "double", "<f4": "float"}
     head = ["ply", "format binary_little_endian 1.0", f"element vertex {len(points)}"]
     head += [f"property {names[c]} {nm}" for nm, c in props] + ["end_header"]

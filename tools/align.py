@@ -3,7 +3,8 @@
 FK seeds, scan-to-scan edges (KISS-ICP then Open3D) and the hand-eye as an unknown, in one graph.
 ``--hand-eye CAL.json`` (from ``activepick calibrate``) starts from a calibrated hand-eye and its
 covariance, and takes the calibrated joint offsets off the readings; otherwise the recording's
-nominal hand-eye is the start.
+nominal hand-eye is the start. The ``--cloud`` PLY holds each point's camera position too (PCL's
+``vp_x vp_y vp_z``), so that ``activepick parse`` fits it along the true viewing rays.
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     config = AlignmentConfig(
         graph=GraphConfig(noise=NoiseConfig(encoder_sigma_rad=math.radians(args.encoder_sigma_deg))),
         fused_voxel_m=args.voxel_mm * 1e-3,
+        fused_sensors=args.cloud is not None,  # the cloud file holds each point's camera, for parse's rays
         estimate_hand_eye=not args.fixed_hand_eye,
         estimate_joint_offsets=not args.no_joint_offsets,
     )
@@ -80,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     if args.cloud is not None:
         from perception.cloud_io import write_ply
 
-        write_ply(args.cloud, res.fused)
+        write_ply(args.cloud, res.fused, viewpoints=res.fused_sensors)
         print(f"fused cloud: {len(res.fused)} points -> {args.cloud}")
     return _scan_edges_verdict(len(rec), res.edge_weight)
 

@@ -1,6 +1,8 @@
 """``activepick parse INPUT --json OUT``: planes, cylinders, cylinder graphs and detections of a scene.
 
-INPUT is a PLY/PCD file (coordinates kept in its frame) or a recording folder, whose depth
+INPUT is a PLY/PCD file (coordinates kept in its frame; the sensor is each point's ``vp_x vp_y
+vp_z`` when the file holds them, as ``activepick align --cloud`` writes them, else a PCD's VIEWPOINT
+or a PLY's origin) or a recording folder, whose depth
 frames are fused in the world frame (the base frame for a fixed base) with the poses it holds:
 ``T_world_camera = T_world_base @ fk(q, flange) @ T_flange_camera``, the hand-eye transform taken
 from the recording's ``calibration.json`` (key ``T_flange_camera``) when present, else its
@@ -149,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
         points, viewpoint = load_recording_cloud(args.input)
     else:
         cloud = read_cloud(args.input).without_depth_edges()  # organised clouds: silhouette pixels are mixed
-        points, viewpoint = cloud.points, cloud.viewpoint_position
+        points, viewpoint = cloud.points, cloud.sensors
     _check_points(args, points, viewpoint, cfg.voxel.max_range_m)
     scene = parse_scene(points, cfg, viewpoint=viewpoint)
     t0 = time.perf_counter()

@@ -126,3 +126,23 @@ def test_a_view_the_incremental_alignment_refuses_leaves_it_as_it_was(scan, cyto
     est = inc.add_view(s.clouds_camera[1], T[1], cov[1], s.Q_measured[1])
     assert len(inc) == 2 and len(est.T_base_camera) == 2 and inc.edges == [(0, 1)]
     assert len(inc.fused(0.0)) == len(s.clouds_camera[0]) + len(s.clouds_camera[1])
+
+
+def test_the_fused_cloud_with_its_sensors_is_the_same_cloud_and_each_point_has_its_camera() -> None:
+    from estimation.align import fuse, fuse_with_sensors
+
+    rng = np.random.default_rng(0)
+    clouds, Ts = [], []
+    for k in range(3):  # overlapping views: most voxels hold points of several
+        clouds.append(rng.uniform(-0.2, 0.2, (20000, 3)) + np.array([0.0, 0.0, 0.8]))
+        T = np.eye(4)
+        T[:3, 3] = [0.05 * k, -0.3, 0.4]
+        Ts.append(T)
+    plain = fuse(clouds, Ts, 0.01)
+    points, sensors = fuse_with_sensors(clouds, Ts, 0.01)
+    # exactly the points KISS-ICP's voxel filter keeps (the first of each voxel, in view order)
+    np.testing.assert_array_equal(np.unique(points, axis=0), np.unique(plain, axis=0))
+    # each point's sensor is the camera of the view it came from
+    for c, T in zip(clouds, Ts, strict=True):
+        mine = np.isin(points.view([("", points.dtype)] * 3), (c + T[:3, 3]).view([("", c.dtype)] * 3)).ravel()
+        assert mine.any() and np.all(sensors[mine] == T[:3, 3])

@@ -135,3 +135,15 @@ def test_depth_edges_are_dropped_on_both_sides_of_a_silhouette_and_around_holes(
     assert unorganised.without_depth_edges() is unorganised
     with pytest.raises(ValueError, match="rel_jump"):
         cloud.without_depth_edges(rel_jump=0.0)
+
+
+def test_per_point_viewpoints_round_trip_through_ply_and_are_the_sensors(tmp_path):
+    rng = np.random.default_rng(0)
+    pts, vps = rng.normal(size=(50, 3)), np.repeat([[0.1, 0.2, 0.9], [0.3, -0.1, 0.8]], 25, axis=0)
+    write_ply(tmp_path / "fused.ply", pts, viewpoints=vps)
+    cloud = read_cloud(tmp_path / "fused.ply")
+    np.testing.assert_array_equal(cloud.point_viewpoints, vps)
+    np.testing.assert_array_equal(cloud.sensors, vps)
+    write_ply(tmp_path / "plain.ply", pts)
+    plain = read_cloud(tmp_path / "plain.ply")
+    assert plain.point_viewpoints is None and np.array_equal(plain.sensors, np.zeros(3))  # a PLY's origin

@@ -122,3 +122,18 @@ def test_robot_names_a_missing_frame_before_printing_anything(capsys):
     assert main(["robot", "cyton", "--frame", "nosuch"]) == 1
     out = capsys.readouterr()
     assert out.out == "" and "--frame nosuch: cyton has no such frame" in out.err
+
+
+@pytest.mark.slow
+def test_align_writes_each_fused_point_with_its_camera_for_parse(tmp_path):
+    from perception.cloud_io import read_cloud
+
+    rec = tmp_path / "rec"
+    assert main(["scan", "--sim", "--views", "3", "--out", str(rec), "--seed", "1", "--objects", "2"]) == 0
+    out, ply = tmp_path / "al.json", tmp_path / "fused.ply"
+    assert main(["align", str(rec), "--json", str(out), "--cloud", str(ply)]) == 0
+    cameras = np.array([np.array(T)[:3, 3] for T in json.loads(out.read_text())["T_base_camera"]])
+    sensors = read_cloud(ply).point_viewpoints
+    # every point's sensor is one of the aligned cameras, and every camera saw some of them
+    d = np.linalg.norm(sensors[:, None] - cameras[None], axis=2)
+    assert np.all(d.min(axis=1) < 1e-9) and len(np.unique(d.argmin(axis=1))) == len(cameras)
