@@ -238,7 +238,8 @@ def run(args: argparse.Namespace) -> int:
     X_nominal = robot.T_flange_camera_nominal
     X_true = perturbed_pose(X_nominal, cfg.handeye_error_m, cfg.handeye_error_rad, rng)
 
-    scene = generate_scene(cfg.scene, seed=args.seed)
+    with tqdm(total=cfg.scene.n_objects, desc="pipes", unit="pipe", leave=False) as bar:
+        scene = generate_scene(cfg.scene, seed=args.seed, progress=lambda done, _: bar.update(done - bar.n))
     board = T_base_board = None
     if cfg.board:
         board, T_base_board, meshes, top = board_on_table(scene, rng.uniform(-20, 20) * DEG)

@@ -19,6 +19,7 @@ are statically plausible, not the outcome of a dynamic simulation.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -423,7 +424,12 @@ def _rest_rotation(model: ObjectModel, rng: np.random.Generator) -> np.ndarray:
     return R
 
 
-def generate_scene(config: SceneConfig | None = None, seed: int = 0, models: list[ObjectModel] | None = None) -> Scene:
+def generate_scene(
+    config: SceneConfig | None = None,
+    seed: int = 0,
+    models: list[ObjectModel] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Scene:
     """A box on a table with objects dropped into it.
 
     Args:
@@ -431,6 +437,8 @@ def generate_scene(config: SceneConfig | None = None, seed: int = 0, models: lis
         seed: seeds every random choice; the same seed gives the same scene.
         models: objects to drop instead of ``config.n_objects`` random pipes (e.g. from
             :func:`perception.sim.pipes.load_mesh`), in this order.
+        progress: called with (objects placed, objects in all) after each object comes to rest
+            (each is settled by simulation: a pile of hundreds takes minutes).
 
     Returns:
         The scene, with every object resting and no two solids interpenetrating.
@@ -475,6 +483,8 @@ def generate_scene(config: SceneConfig | None = None, seed: int = 0, models: lis
             pile.add(obj, parts)
             placed.append(obj)
             top_z = max(top_z, float((obj.vertices_base() @ T_box_base[:3, :3].T + T_box_base[:3, 3])[:, 2].max()))
+            if progress is not None:
+                progress(len(placed), len(todo))
             break
         else:
             raise SceneError(

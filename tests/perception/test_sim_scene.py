@@ -183,3 +183,10 @@ def test_the_piles_support_query_agrees_with_the_full_distance_query(scenes):
     expected = full.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy() < tol_m
     assert 100 < expected.sum() < len(points) - 100  # both answers are well represented
     np.testing.assert_array_equal(pile.near(points, tol_m), expected)
+
+
+def test_progress_is_told_after_each_object_comes_to_rest():
+    calls = []
+    scene = generate_scene(SceneConfig(n_objects=4), seed=3, progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(1, 4), (2, 4), (3, 4), (4, 4)] and len(scene.objects) == 4
+    assert generate_scene(SceneConfig(n_objects=4), seed=3).truth_dict() == scene.truth_dict()  # the same scene
