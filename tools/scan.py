@@ -12,7 +12,9 @@ lying on the table where the box stood, and the views look at the board.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import signal
 import sys
 import time
 from pathlib import Path
@@ -217,6 +219,17 @@ def board_on_table(scene, yaw_rad: float = 0.0, thickness_m: float = 0.003):
     return board, T_base_board, meshes, top
 
 
+@contextlib.contextmanager
+def _ctrl_c_deferred(flag: list):
+    """Ctrl-C appends to ``flag`` instead of raising, so that the scan ends after the view in hand
+    and the frames taken stay whole, with their truth."""
+    previous = signal.signal(signal.SIGINT, lambda *_: flag.append(True))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def run(args: argparse.Namespace) -> int:
     cfg = build_config(args)
     from tqdm import tqdm
@@ -283,8 +296,11 @@ def run(args: argparse.Namespace) -> int:
     truth_frames = []
     valid = []
     t0 = time.perf_counter()
-    with RecordingWriter(args.out, meta, overwrite=args.overwrite) as rec:
+    interrupted: list[bool] = []
+    with _ctrl_c_deferred(interrupted), RecordingWriter(args.out, meta, overwrite=args.overwrite) as rec:
         for view in tqdm(views, desc="scan", unit="view"):
+            if interrupted:
+                break
             arm.move_to(view.q, speed_scale=0.5)
             frame = camera.capture()
             q_measured = arm.read_q()
@@ -321,10 +337,17 @@ def run(args: argparse.Namespace) -> int:
         )
     arm.close()
     print(
-        f"wrote {len(views)} frames to {args.out}: {100 * np.mean(valid):.0f}% of pixels with depth, "
+        f"wrote {len(valid)} frames to {args.out}: {100 * np.mean(valid):.0f}% of pixels with depth, "
         f"{arm.time_s:.1f} s of simulated motion; views planned in {plan_s:.1f} s, "
         f"captured in {time.perf_counter() - t0:.1f} s"
     )
+    if interrupted:
+        print(
+            f"activepick scan: interrupted: {args.out} holds the first {len(valid)} of {len(views)} views, "
+            "with their truth",
+            file=sys.stderr,
+        )
+        return 1
     empty = [k for k, v in enumerate(valid) if v == 0]
     if empty:
         print(

@@ -137,3 +137,26 @@ def test_align_writes_each_fused_point_with_its_camera_for_parse(tmp_path):
     # every point's sensor is one of the aligned cameras, and every camera saw some of them
     d = np.linalg.norm(sensors[:, None] - cameras[None], axis=2)
     assert np.all(d.min(axis=1) < 1e-9) and len(np.unique(d.argmin(axis=1))) == len(cameras)
+
+
+def test_ctrl_c_ends_a_scan_after_the_view_in_hand_with_its_truth(tmp_path, monkeypatch, capsys):
+    import signal
+
+    from perception.recording import read_recording, read_truth
+    from robot import SimulatedArm
+
+    moves = []
+    original = SimulatedArm.move_to
+
+    def move_to(self, *a, **kw):
+        moves.append(1)
+        if len(moves) == 2:
+            signal.raise_signal(signal.SIGINT)  # during the second view's move
+        return original(self, *a, **kw)
+
+    monkeypatch.setattr(SimulatedArm, "move_to", move_to)
+    rec = tmp_path / "rec"
+    assert main(["scan", "--sim", "--views", "5", "--out", str(rec), "--seed", "2", "--objects", "1"]) == 1
+    assert "interrupted: " in capsys.readouterr().err
+    assert len(read_recording(rec)) == 2 and len(read_truth(rec)["frames"]) == 2
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # Ctrl-C is Ctrl-C again
