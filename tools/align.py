@@ -40,9 +40,9 @@ def run(args: argparse.Namespace) -> int:
     check_recording(args.recording)
     if args.cloud is not None and args.cloud.suffix.lower() != ".ply":
         raise ToolError(f"--cloud must end in .ply, got {args.cloud}")
-    check_output("--json", args.json)
+    check_output("--json", args.json, inputs=[args.recording])
     if args.cloud is not None:
-        check_output("--cloud", args.cloud)
+        check_output("--cloud", args.cloud, inputs=[args.recording])
     import numpy as np
 
     from estimation.align import align_views

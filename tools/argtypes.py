@@ -7,19 +7,20 @@ import math
 from collections.abc import Callable
 
 
-def at_least(minimum: int) -> Callable[[str], int]:
-    """An argparse ``type``: an integer >= ``minimum`` (argparse names the option in its error)."""
+def at_least(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
+    """An argparse ``type``: an integer >= ``minimum`` (and <= ``maximum``; argparse names the option)."""
+    rule = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {value}")
+            raise argparse.ArgumentTypeError(f"must be an integer {rule}, got {text!r}") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            raise argparse.ArgumentTypeError(f"must be an integer {rule}, got {value}")
         return value
 
-    parse.__name__ = f"integer >= {minimum}"
+    parse.__name__ = f"integer {rule}"
     return parse
 
 
@@ -45,7 +46,8 @@ def number_in(low: float, high: float, low_open: bool = False) -> Callable[[str]
     return parse
 
 
-rng_seed = non_negative  # numpy's generators take no negative seeds
+# numpy's generators take no negative seeds; OMPL's is 32 bits (and some take seed + k)
+rng_seed = at_least(0, 2**31 - 1)
 fraction = number_in(0.0, 1.0)
 non_negative_number = number_in(0.0, float("inf"))
 positive_number = number_in(0.0, float("inf"), low_open=True)

@@ -52,7 +52,7 @@ def build_config(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     check_recording(args.recording)
     config = build_config(args)
-    check_output("--json", args.json)
+    check_output("--json", args.json, inputs=[args.recording])
     import numpy as np
 
     from estimation.handeye import calibrate_hand_eye

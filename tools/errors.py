@@ -44,15 +44,29 @@ def validation_summary(e) -> str:
     return "; ".join(out)
 
 
-def check_output(option: str, path) -> None:
+# a recording's own files and folders (perception.recording): an output must not replace them
+_RECORDING_PARTS = ("meta.json", "frames.jsonl", "truth.json", "depth", "board", "truth")
+
+
+def check_output(option: str, path, inputs=()) -> None:
     """Make ``path``'s folder and refuse a path that cannot be a file, before any work is done.
 
+    ``inputs``: files and recording folders the command reads; an output may not replace one of
+    them, nor a recording's own files (its ``calibration.json`` may be written: that is its place).
+
     Raises:
-        ToolError: naming ``option`` (e.g. ``--json``) when the folder cannot be made or the path is a folder.
+        ToolError: naming ``option`` (e.g. ``--json``) when the folder cannot be made, the path is a
+            folder, or it would overwrite an input.
     """
     from pathlib import Path
 
     path = Path(path)
+    target = path.resolve()
+    for given in map(Path, inputs):
+        parts = [given / p for p in _RECORDING_PARTS] if given.is_dir() else [given]
+        for part in parts:
+            if target == part.resolve() or part.resolve() in target.parents:
+                raise ToolError(f"{option} {path} would overwrite the input {part}: choose another path")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.argtypes import rng_seed
-from tools.errors import ToolError
+from tools.argtypes import non_negative_number, rng_seed
+from tools.errors import ToolError, check_output
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -34,7 +34,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--planner", default="RRTConnect", help="OMPL geometric planner")
     parser.add_argument("--timeout", type=float, default=1.0, help="planner budget, seconds")
     parser.add_argument(
-        "--plane-margin", type=float, default=0.15, help="extent of plane slabs beyond the cylinders, m"
+        "--plane-margin",
+        type=non_negative_number,
+        default=0.15,
+        help="extent of plane slabs beyond the cylinders, m",
     )
     parser.add_argument(
         "--mobile-base",
@@ -140,6 +143,7 @@ def run(args: argparse.Namespace) -> int:
         raise FileNotFoundError(f"no such scene: {args.scene}")
     if args.timeout <= 0:
         raise ToolError(f"--timeout must be > 0 seconds, got {args.timeout}")
+    check_output("--json", args.json, inputs=[args.scene])
 
     from planning.grasp_planner import GraspPlanConfig, plan_grasp
     from planning.motion import MotionConfig
@@ -229,5 +233,4 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _write(path, report: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(report, indent=1) + "\n")

@@ -14,7 +14,9 @@ from tools.errors import validation_summary
         (["robot", "--trials", "-1"], "--trials: must be an integer >= 1, got -1"),
         (["bench", "sim", "--json", "x.json", "--scenes", "0"], "--scenes: must be an integer >= 1, got 0"),
         (["scan", "--sim", "--views", "two", "--out", "rec"], "--views: must be an integer >= 1, got 'two'"),
-        (["demo", "--seed", "-1"], "--seed: must be an integer >= 0, got -1"),
+        (["demo", "--seed", "-1"], "--seed: must be an integer in [0, 2147483647], got -1"),
+        (["plan", "--scene", "s.json", "--target", "0", "--json", "p.json", "--seed", str(2**64 - 1)], "--seed: must"),
+        (["plan", "--scene", "s.json", "--target", "0", "--json", "p.json", "--plane-margin", "-5"], "--plane-margin"),
         (["bench", "active", "--json", "x.json", "--goal", "1.5"], "--goal: must be a number in (0, 1], got 1.5"),
         (["bench", "active", "--json", "x.json", "--min-part-visible", "x"], "must be a number in [0, 1], got 'x'"),
         (

@@ -160,3 +160,20 @@ def test_ctrl_c_ends_a_scan_after_the_view_in_hand_with_its_truth(tmp_path, monk
     assert "interrupted: " in capsys.readouterr().err
     assert len(read_recording(rec)) == 2 and len(read_truth(rec)["frames"]) == 2
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # Ctrl-C is Ctrl-C again
+
+
+def test_an_output_may_not_replace_a_recordings_own_files_or_the_scene_but_its_calibration(tmp_path, capsys):
+    from tools.errors import ToolError, check_output
+
+    rec = tmp_path / "rec"
+    (rec / "depth").mkdir(parents=True)
+    for name in ("meta.json", "frames.jsonl", "truth.json", "depth/000000.png"):
+        (rec / name).write_text("keep")
+        with pytest.raises(ToolError, match="would overwrite the input"):
+            check_output("--json", rec / name, inputs=[rec])
+    check_output("--json", rec / "calibration.json", inputs=[rec])  # a calibration's place
+    scene = tmp_path / "scene.json"
+    scene.write_text("{}")
+    argv = ["plan", "--scene", str(scene), "--target", "0", "--json", str(scene)]
+    assert main(argv) == 1 and "would overwrite the input" in capsys.readouterr().err
+    assert scene.read_text() == "{}"
