@@ -322,11 +322,12 @@ class DynamixelConfig(BaseModel):
         try:
             data = yaml.safe_load(text)
         except yaml.YAMLError as e:
-            raise ConfigurationError(f"Dynamixel config {where} is not valid YAML: {e}") from e
+            raise ConfigurationError(f"Dynamixel config {where} is not valid YAML: {str(e).splitlines()[0]}") from None
         try:
             return cls.model_validate(data)
-        except ValidationError as e:
-            raise ConfigurationError(f"Dynamixel config {where} is invalid: {e}") from e
+        except ValidationError as e:  # one line: each field, what it must be, the value it got
+            fields = "; ".join(f"{'.'.join(map(str, x['loc']))}: {x['msg']}, got {x['input']!r}" for x in e.errors())
+            raise ConfigurationError(f"Dynamixel config {where} is invalid: {fields}") from None
 
     def servo_models(self) -> dict[int, int]:
         """Servo id -> the first model number accepted for it: what a matching bus holds."""

@@ -60,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
     template = template_from_name(args.template)
     robot = load_robot("cyton")
     cal.check_joints(robot)
-    arm_config = DynamixelConfig.from_yaml(args.arm_config)
+    # in the model's joint order, which also checks the servo table's joints before the camera opens
+    arm_config = DynamixelConfig.from_yaml(args.arm_config).reordered(robot.joint_names)
     # before the hardware is opened: a setting it refuses ends the pick here (the command line prints it)
     loop_config = ActiveConfig(max_views=args.max_views, seed=args.seed, depth_edge_jump=args.depth_edge_jump)
     args.out.mkdir(parents=True, exist_ok=True)

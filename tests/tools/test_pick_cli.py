@@ -98,3 +98,24 @@ def test_a_loop_stopped_by_an_error_still_reports_its_views(tmp_path, monkeypatc
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert report["error"] == "RuntimeError: servo 3 stalled" and len(report["views"]) == 1
     np.testing.assert_allclose(report["views"][0]["q"], rig.arm.read_q(), atol=0.01)
+
+
+@pytest.mark.parametrize(
+    "edit, named",
+    [
+        (lambda t: t.replace("name: shoulder_roll", "name: shoulder_rol", 1), "do not match"),
+        (lambda t: t + "\nbogus: 1\n", "bogus: Extra inputs are not permitted"),
+    ],
+)
+def test_a_bad_servo_table_stops_the_pick_before_the_hardware_is_opened(tmp_path, capsys, cyton, edit, named):
+    import importlib.resources
+
+    shipped = importlib.resources.files("robot").joinpath("config", "cyton_dynamixel.yaml").read_text()
+    table = tmp_path / "arm.yaml"
+    table.write_text(edit(shipped))
+    cal = tmp_path / "cal.json"
+    cal.write_text(json.dumps({"T_flange_camera": cyton.T_flange_camera_nominal.tolist()}))
+    argv = ["pick", "--port", "/dev/does-not-exist", "--calibration", str(cal), "--cell", str(EXAMPLE)]
+    assert main([*argv, "--arm-config", str(table), "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert named in err and "RealSense" not in err and err.count("\n") == 0
