@@ -85,23 +85,13 @@ PICTURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 def _check_outputs(args: argparse.Namespace) -> None:
     """Refuse, before any work, outputs that would replace an input or cannot be written."""
-
-    def same(a: Path, b: Path | None) -> bool:
-        return b is not None and a.resolve() == b.resolve()
-
-    dump = args.json.with_suffix(".config.yaml")
-    if same(args.json, args.input) or (args.png is not None and same(args.png, args.input)):
-        raise ToolError(f"{args.input}: the outputs (--json, --png) would overwrite INPUT")
-    if same(dump, args.config) or same(args.json, args.config):
-        raise ToolError(
-            f"{args.config}: --json {args.json} would overwrite the --config file (the settings used are "
-            f"written to {dump}): choose another --json"
-        )
     if args.png is not None and args.png.suffix.lower() not in PICTURE_SUFFIXES:
         raise ToolError(f"--png {args.png}: the picture's name must end in one of {', '.join(PICTURE_SUFFIXES)}")
-    check_output("--json", args.json)
+    inputs = [args.input] if args.config is None else [args.input, args.config]
+    check_output("--json", args.json, inputs)
+    check_output("the settings written beside --json,", args.json.with_suffix(".config.yaml"), inputs)
     if args.png is not None:
-        check_output("--png", args.png)
+        check_output("--png", args.png, inputs)
 
 
 def _check_points(args, points: np.ndarray, viewpoint: np.ndarray | None, max_range_m: float | None) -> None:

@@ -49,11 +49,11 @@ def test_points_beyond_the_range_are_counted_when_left_out(tmp_path, capsys):
 def test_outputs_that_would_overwrite_an_input_or_cannot_be_written_are_refused_first(tmp_path, cloud, capsys):
     before = cloud.read_bytes()
     assert main(["parse", str(cloud), "--json", str(cloud)]) == 1
-    assert cloud.read_bytes() == before and "would overwrite INPUT" in capsys.readouterr().err
+    assert cloud.read_bytes() == before and f"would overwrite the input {cloud}" in capsys.readouterr().err
     cfg = tmp_path / "my.config.yaml"
     cfg.write_text("voxel: {voxel_m: 0.004}  # mine\n")
     assert main(["parse", str(cloud), "--json", str(tmp_path / "my.json"), "--config", str(cfg)]) == 1
-    assert "# mine" in cfg.read_text() and "would overwrite the --config file" in capsys.readouterr().err
+    assert "# mine" in cfg.read_text() and f"would overwrite the input {cfg}" in capsys.readouterr().err
     assert main(["parse", str(cloud), "--json", str(tmp_path / "a.json"), "--png", str(tmp_path / "a.jpeg")]) == 1
     assert "--png" in capsys.readouterr().err and not (tmp_path / "a.json").exists()
 
