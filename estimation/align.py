@@ -84,6 +84,11 @@ class AlignmentResult:
         }
 
 
+# an edge the robust kernel weighs below this disagrees with the rest: it is registered again, and
+# an alignment without any edge above it rests on the kinematics alone
+AGREEING_WEIGHT = 0.5
+
+
 def _in_base(clouds_camera: Sequence[np.ndarray], T_base_camera: Sequence[np.ndarray]) -> np.ndarray:
     # einsum, not matmul: a (N, 3) @ (3, 3) product gains nothing from BLAS threads on a busy machine
     return np.concatenate(
@@ -204,11 +209,11 @@ def align_scans(
             # re-register, from the graph's estimate, only the pairs the first pass got wrong (robust
             # weight below one half) or could not register: a seed a centimetre off can fall into
             # another basin; the estimate is a millimetre off. Good edges are kept as they are.
-            redo = [(e.i, e.j) for e, w in zip(edges, sol.edge_weight, strict=True) if w < 0.5]
+            redo = [(e.i, e.j) for e, w in zip(edges, sol.edge_weight, strict=True) if w < AGREEING_WEIGHT]
             redo += list(dropped)
             if not redo:
                 break
-            keep = tuple(e for e, w in zip(edges, sol.edge_weight, strict=True) if w >= 0.5)
+            keep = tuple(e for e, w in zip(edges, sol.edge_weight, strict=True) if w >= AGREEING_WEIGHT)
             new, _, dropped = scan_edges(scans, T_cam, config.graph.noise.edge_information_scale, pairs=redo)
             edges = keep + new
         icp_s += time.perf_counter() - t0

@@ -18,8 +18,6 @@ from pathlib import Path
 from tools.argtypes import non_negative_number, positive_number
 from tools.errors import ToolError, check_output, check_recording
 
-AGREEING_WEIGHT = 0.5  # an edge the robust kernel weighs less disagrees with the rest (estimation.align redoes those)
-
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("recording", type=Path, help="recording folder (activepick scan --out)")
@@ -90,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
 def _scan_edges_verdict(n_views: int, weights) -> int:
     """Exit code 1, with the reason on stderr, when no scan edge agrees with the kinematics: then the
     poses are the arm's alone (forward kinematics with the start hand-eye), not an alignment."""
+    from estimation.align import AGREEING_WEIGHT
+
     if n_views < 2:
         return 0
     agree = sum(w >= AGREEING_WEIGHT for w in weights)
