@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -121,7 +122,8 @@ def template_from_model(
     digest = key.hexdigest()[:16]
     cache_path = None
     if cache_dir is not False:
-        cache_path = Path(cache_dir or default_cache_dir()) / f"{name}-{digest}.json"
+        stem = re.sub(r"[^\w.-]", "_", name)  # a sized pipe's name holds ':', '=' and ','
+        cache_path = Path(cache_dir or default_cache_dir()) / f"{stem}-{digest}.json"
         if cache_path.is_file():
             return _complete(Template.from_dict(json.loads(cache_path.read_text())), model)
     intr = Intrinsics.preset(camera)
@@ -193,15 +195,18 @@ def template_from_mesh(path: str | Path, *, scale: float = 1.0, **kwargs) -> Tem
 
 
 def template_from_name(name: str, **kwargs) -> Template:
-    """A template by pipe kind (``straight``, ``elbow``, ``tee``, ``cross``, default sizes) or mesh path.
+    """A template by pipe kind (``straight``, ``elbow``, ``tee``, ``cross``), optionally sized as in
+    :func:`perception.sim.pipes.pipe_from_spec` (``tee:radius_m=0.012``, else the default sizes),
+    or by mesh path. A sized pipe's template is named by the whole text.
 
     Raises:
         TemplateError: when ``name`` is neither a pipe kind nor an existing mesh file.
+        SceneError: when a pipe's sizes are not its kind's or not valid.
     """
-    from perception.sim.pipes import PIPE_KINDS, pipe
+    from perception.sim.pipes import PIPE_KINDS, pipe_from_spec
 
-    if name in PIPE_KINDS:
-        return template_from_model(pipe(name), **kwargs)
+    if name.partition(":")[0] in PIPE_KINDS:
+        return template_from_model(pipe_from_spec(name), **{"name": name, **kwargs})
     if Path(name).is_file():
         return template_from_mesh(name, **kwargs)
     if Path(name).suffix:

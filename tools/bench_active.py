@@ -187,7 +187,7 @@ def run(args: argparse.Namespace) -> dict:
     from perception.sim.scene import SceneConfig
     from perception.templates import template_from_model
     from robot import load_robot
-    from tools.rig import free_reach
+    from tools.rig import TEE_RADIUS_M, free_reach
     from tools.scan import ik_reach
 
     robot = load_robot("cyton")
@@ -205,7 +205,7 @@ def run(args: argparse.Namespace) -> dict:
             return ok
 
         hidden = hidden_target_scene(
-            seed, first.T_base_camera, HiddenTargetConfig(target_radius_m=0.012), accept=accept
+            seed, first.T_base_camera, HiddenTargetConfig(target_radius_m=TEE_RADIUS_M), accept=accept
         )
         template = template_from_model(hidden.scene.objects[hidden.target_index].model, name="tee")
         for strategy in args.strategies:

@@ -71,6 +71,8 @@ def run(args: argparse.Namespace) -> int:
     from tools.bench import peak_rss_mb
     from tools.demo_report import detection_error, draw_demo, grasp_check
     from tools.rig import (
+        TEE_LENGTH_M,
+        TEE_RADIUS_M,
         calibration_cache_dir,
         can_pick,
         free_reach,
@@ -148,18 +150,18 @@ def run(args: argparse.Namespace) -> int:
     arm, robot = cal.corrected(rig.arm, robot)
     # the loop may start from any of a few views over the box: the first that partly hides the T
     starts = first_views(free_reach(robot, ik_reach(robot), SceneConfig()), q_start=robot.neutral_q())
-    # a T thin enough for the Cyton's 30 mm gripper stroke, long enough to tell from a cross,
-    # dropped last so that no pipe pins it, and not against a wall (the truth is checked for a
-    # possible pick). Measured on 400 draws from one first view: of the Ts hidden as asked, 3 of 4
-    # dropped last could be picked, none of 36 dropped anywhere in the order. Seeds 0-11 take 3-175
-    # draws (79 on average): 600 find none for about one seed in two thousand
+    # the T that is pick's default template (tools.rig.TEE_SPEC), dropped last so that no pipe pins
+    # it, and not against a wall (the truth is checked for a possible pick). Measured on 400 draws
+    # from one first view: of the Ts hidden as asked, 3 of 4 dropped last could be picked, none of 36
+    # dropped anywhere in the order. Seeds 0-11 take 3-175 draws (79 on average): 600 find none for
+    # about one seed in two thousand
     stage("scene", "dropping pipes into the box until the T is partly hidden and the arm could pick it ...")
     hidden = hidden_target_scene(
         args.seed,
         np.array([v.T_base_camera for v in starts]),
         HiddenTargetConfig(
-            target_radius_m=0.012,
-            target_length_m=0.16,
+            target_radius_m=TEE_RADIUS_M,
+            target_length_m=TEE_LENGTH_M,
             visible_range=(0.15, 0.75),
             target_dropped="last",
             max_tries=600,

@@ -32,7 +32,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="NAME|MESH",
-        help="detect this template: a pipe kind (straight, elbow, tee, cross) or a mesh file; repeatable",
+        help="detect this template: a pipe kind (straight, elbow, tee, cross), sized e.g. tee:radius_m=0.012 "
+        "(metres; else 20 mm radius), or a mesh file; repeatable",
     )
     parser.add_argument("--png", type=Path, default=None, help="draw the result into this picture")
     parser.add_argument("--seed", type=rng_seed, default=None, help="overrides the configuration's seed")

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from tools.argtypes import positive, rng_seed
+from tools.rig import TEE_SPEC
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -28,7 +29,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--cell", type=Path, required=True, help="the bin and table (see tools/config/cell_example.yaml)"
     )
-    parser.add_argument("--template", default="tee", help="pipe kind (straight, elbow, tee, cross) or a mesh file")
+    parser.add_argument(
+        "--template",
+        default=TEE_SPEC,
+        help="the pipe to pick: a kind (straight, elbow, tee, cross) with its sizes in metres, e.g. "
+        "tee:radius_m=0.012,length_m=0.16,branch_length_m=0.08 (the default, the demo's T), or a mesh file",
+    )
     parser.add_argument("--max-views", type=positive, default=4, help="view budget, the first view included")
     parser.add_argument("--look-only", action="store_true", help="stop after looking: plan no grasp, move nothing")
     parser.add_argument(
@@ -60,6 +66,8 @@ def run(args: argparse.Namespace) -> int:
     template = template_from_name(args.template)
     robot = load_robot("cyton")
     cal.check_joints(robot)
+    if not args.look_only:
+        _check_graspable(template, robot)
     # in the model's joint order, which also checks the servo table's joints before the camera opens
     arm_config = DynamixelConfig.from_yaml(args.arm_config).reordered(robot.joint_names)
     # before the hardware is opened: a setting it refuses ends the pick here (the command line prints it)
@@ -110,6 +118,21 @@ def run(args: argparse.Namespace) -> int:
     (args.out / "report.json").write_text(json.dumps(report, indent=2))
     progress(f"report: {args.out / 'report.json'}")
     return 0 if result.detection is not None and (args.look_only or result.grasp is not None) else 1
+
+
+def _check_graspable(template, robot) -> None:
+    """Refuse a target that no part of can fit between the open fingers, before the rig moves."""
+    from planning.grasps import gripper_geometry, max_graspable_radius
+    from tools.errors import ToolError
+
+    widest = max_graspable_radius(gripper_geometry(robot))
+    radii = sorted(n.radius_m for n in template.graph.nodes)
+    if radii[0] > widest:
+        mm = ", ".join(f"{1e3 * r:.1f}" for r in radii)
+        raise ToolError(
+            f"--template {template.name}: its cylinders' radii are {mm} mm; the {robot.name} gripper takes at most "
+            f"{1e3 * widest:.1f} mm: give the pipe's sizes (e.g. tee:radius_m=0.012) or --look-only"
+        )
 
 
 def _views_json(views) -> list[dict]:

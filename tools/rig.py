@@ -16,6 +16,12 @@ _CALIBRATION_VERSION = "1"  # bump when the board calibration changes (a cached 
 
 DEG = math.pi / 180.0
 
+# The T that the simulated loop picks, and `pick`'s default template: thin enough for the Cyton's
+# 30 mm gripper stroke (the pipe kinds' default 20 mm radius is not), long enough to tell from a cross
+TEE_RADIUS_M = 0.012
+TEE_LENGTH_M = 0.16
+TEE_SPEC = f"tee:radius_m={TEE_RADIUS_M},length_m={TEE_LENGTH_M},branch_length_m={TEE_LENGTH_M / 2}"
+
 
 @dataclass
 class SimRig:

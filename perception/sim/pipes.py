@@ -189,12 +189,41 @@ def cross_pipe(radius_m: float = 0.02, length_m: float = 0.20) -> ObjectModel:
     )
 
 
-def pipe(kind: str, **sizes: float) -> ObjectModel:
-    """A pipe fitting by kind name (``straight``, ``elbow``, ``tee``, ``cross``) with its factory's sizes."""
+def _factory(kind: str):
     factories = {"straight": straight_pipe, "elbow": elbow_pipe, "tee": tee_pipe, "cross": cross_pipe}
     if kind not in factories:
         raise SceneError(f"unknown pipe kind {kind!r}; kinds: {', '.join(PIPE_KINDS)}")
-    return factories[kind](**sizes)
+    return factories[kind]
+
+
+def pipe(kind: str, **sizes: float) -> ObjectModel:
+    """A pipe fitting by kind name (``straight``, ``elbow``, ``tee``, ``cross``) with its factory's sizes."""
+    return _factory(kind)(**sizes)
+
+
+def pipe_from_spec(spec: str) -> ObjectModel:
+    """A pipe fitting from text: its kind, then any of its factory's sizes in metres,
+    e.g. ``tee`` or ``tee:radius_m=0.012,length_m=0.16,branch_length_m=0.08``.
+
+    Raises:
+        SceneError: naming the part of ``spec`` that is not a kind, a size of that kind or a number.
+    """
+    import inspect
+
+    kind, _, rest = spec.partition(":")
+    factory = _factory(kind)
+    names = list(inspect.signature(factory).parameters)
+    sizes = {}
+    for item in filter(None, rest.split(",")):
+        key, eq, value = item.partition("=")
+        if key not in names or not eq:
+            sizes_m = ", ".join(f"{n}=..." for n in names)
+            raise SceneError(f"pipe {spec!r}: {item!r} is not one of the {kind}'s sizes in metres ({sizes_m})")
+        try:
+            sizes[key] = float(value)
+        except ValueError:
+            raise SceneError(f"pipe {spec!r}: {key} must be a number of metres, got {value!r}") from None
+    return factory(**sizes)
 
 
 def load_mesh(path: str | Path, scale: float = 1.0, name: str | None = None) -> ObjectModel:

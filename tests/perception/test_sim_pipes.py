@@ -2,7 +2,17 @@ import numpy as np
 import pytest
 
 from perception.errors import SceneError
-from perception.sim.pipes import PIPE_KINDS, Cylinder, cross_pipe, elbow_pipe, load_mesh, pipe, straight_pipe, tee_pipe
+from perception.sim.pipes import (
+    PIPE_KINDS,
+    Cylinder,
+    cross_pipe,
+    elbow_pipe,
+    load_mesh,
+    pipe,
+    pipe_from_spec,
+    straight_pipe,
+    tee_pipe,
+)
 
 
 def _inside_some_cylinder(points, cylinders, tol):
@@ -62,6 +72,29 @@ def test_bad_sizes_and_kinds():
         pipe("bend45")
     with pytest.raises(SceneError):
         Cylinder(0.01, 0.1, (0, 0, 0), (0, 0, 0))
+
+
+def test_a_pipe_from_text_has_the_sizes_it_names_and_the_defaults_for_the_rest():
+    t = pipe_from_spec("tee:radius_m=0.012,length_m=0.16")
+    assert [c.radius_m for c in t.cylinders] == [0.012, 0.012]
+    assert [c.length_m for c in t.cylinders] == [0.16, 0.10]  # the branch keeps tee_pipe's default
+    assert [c.radius_m for c in pipe_from_spec("elbow").cylinders] == [0.02, 0.02]
+
+
+@pytest.mark.parametrize(
+    ("spec", "named"),
+    [
+        ("tee:radius=0.012", "'radius=0.012' is not one of the tee's sizes in metres .radius_m=.*branch_length_m="),
+        ("elbow:length_m=0.2", "elbow's sizes.*arm_length_m"),
+        ("tee:radius_m", "not one of"),
+        ("tee:radius_m=12mm", "radius_m must be a number of metres, got '12mm'"),
+        ("tee:radius_m=-0.01", "finite and > 0"),
+        ("bend:radius_m=0.01", "unknown pipe kind 'bend'"),
+    ],
+)
+def test_a_bad_pipe_text_names_what_is_wrong(spec, named):
+    with pytest.raises(SceneError, match=named):
+        pipe_from_spec(spec)
 
 
 def test_mesh_file_round_trip(tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -119,3 +120,30 @@ def test_a_bad_servo_table_stops_the_pick_before_the_hardware_is_opened(tmp_path
     assert main([*argv, "--arm-config", str(table), "--out", str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err.strip()
     assert named in err and "RealSense" not in err and err.count("\n") == 0
+
+
+def test_the_default_target_fits_the_gripper_and_a_fat_one_is_refused_before_the_hardware(tmp_path, capsys, cyton):
+    """The pipe kinds' default 20 mm radius is more than the Cyton's gripper takes (13 mm): a pick
+    of one could never grasp; the default target is the demo's 12 mm T."""
+    import open3d as o3d
+
+    from perception.templates import template_from_name
+    from planning.grasps import gripper_geometry, max_graspable_radius
+    from tools.rig import TEE_SPEC
+
+    widest = max_graspable_radius(gripper_geometry(cyton))
+    nodes = template_from_name(TEE_SPEC).graph.nodes
+    assert len(nodes) == 2 and all(abs(n.radius_m - 0.012) < 0.001 and n.radius_m <= widest for n in nodes)
+
+    cal = tmp_path / "cal.json"
+    cal.write_text(json.dumps({"T_flange_camera": cyton.T_flange_camera_nominal.tolist()}))
+    argv = ["pick", "--port", "/dev/does-not-exist", "--calibration", str(cal), "--cell", str(EXAMPLE)]
+    argv += ["--out", str(tmp_path / "out"), "--template", "tee"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert re.search(r"--template tee: its cylinders' radii are (19|20)\.\d, (19|20)\.\d mm", err), err
+    assert "the cyton gripper takes at most 13.0 mm" in err
+    assert "RealSense" not in err
+    if not o3d.t.io.RealSenseSensor.enumerate_devices():  # looking needs no grasp: it goes on to the camera
+        assert main([*argv, "--look-only"]) == 1
+        assert "RealSense camera is not connected" in capsys.readouterr().err
