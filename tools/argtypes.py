@@ -51,3 +51,13 @@ rng_seed = at_least(0, 2**31 - 1)
 fraction = number_in(0.0, 1.0)
 non_negative_number = number_in(0.0, float("inf"))
 positive_number = number_in(0.0, float("inf"), low_open=True)
+
+
+def ompl_planner(text: str) -> str:
+    """An argparse ``type``: the name of an OMPL geometric planner the installed bindings provide."""
+    from planning.motion import planner_names
+
+    names = planner_names()
+    if text not in names:
+        raise argparse.ArgumentTypeError(f"unknown OMPL planner {text!r}; valid planners: {', '.join(names)}")
+    return text

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from tools.argtypes import non_negative, non_negative_number, positive
+from tools.errors import ToolError
 
 LEVELS_PX = (0.0, 0.1, 0.16, 0.19, 0.3)
 TEE = {"radius_m": 0.025, "length_m": 0.22, "branch_length_m": 0.11}
@@ -419,6 +420,8 @@ def run(args: argparse.Namespace) -> dict:
     from perception.sim.pipes import tee_pipe
     from perception.templates import template_from_model
 
+    if args.data is not None and not args.data.is_dir():  # asked for by name: refused before the scenes' minutes
+        raise ToolError(f"--data {args.data}: no such folder (the shared data: real/pcl, real/mosd, ...)")
     template = template_from_model(tee_pipe(**TEE), name="tee")
     data = _data_dir(args.data)
     return {

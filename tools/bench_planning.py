@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.argtypes import positive, positive_number
+from tools.argtypes import ompl_planner, positive, positive_number
+from tools.errors import ToolError
 
 
 def _default_problems() -> Path:
@@ -40,7 +41,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--limit", type=positive, default=None, help="run only the first N MBM problems (spread over the sets)"
     )
     parser.add_argument("--no-exhaustive", action="store_true", help="skip the exhaustive search of failed scenes")
-    parser.add_argument("--planner", default="RRTConnect", help="OMPL planner for both parts")
+    parser.add_argument("--planner", type=ompl_planner, default="RRTConnect", help="OMPL planner for both parts")
     parser.add_argument(
         "--radius-range",
         type=positive_number,
@@ -310,6 +311,10 @@ def run(args: argparse.Namespace) -> dict:
 
     if args.radius_range is not None:  # refused before the MBM part's minutes, not after
         SceneConfig(radius_range_m=tuple(args.radius_range))
+    given = args.problems
+    if given is not None and args.part != "bin" and not ((given / "problems.json").is_file() or given.is_file()):
+        # asked for by name: its absence is an error, not the skip that absent shared data is
+        raise ToolError(f"--problems {given}: no MotionBenchMaker problems there (problems.json or its folder)")
     load = os.getloadavg()
     out: dict = {"load_average_at_start": load}
     if args.part in ("all", "mbm"):

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.argtypes import non_negative_number, rng_seed
+from tools.argtypes import non_negative_number, ompl_planner, rng_seed
 from tools.errors import ToolError, check_output
 
 
@@ -31,7 +31,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--execute", action="store_true", help="run the trajectories on the arm")
     parser.add_argument("--json", type=Path, required=True, help="where to write the plan")
     parser.add_argument("--robot", default="cyton", help="robot model (load_robot)")
-    parser.add_argument("--planner", default="RRTConnect", help="OMPL geometric planner")
+    parser.add_argument("--planner", type=ompl_planner, default="RRTConnect", help="OMPL geometric planner")
     parser.add_argument("--timeout", type=float, default=1.0, help="planner budget, seconds")
     parser.add_argument(
         "--plane-margin",

@@ -27,6 +27,11 @@ from tools.errors import validation_summary
         (["calibrate", "rec", "--json", "x.json", "--encoder-sigma-deg", "inf"], "--encoder-sigma-deg: must be a"),
         (["align", "rec", "--json", "x.json", "--voxel-mm", "-1"], "--voxel-mm: must be a number in [0, inf)"),
         (["demo", "--calibration", "c.json", "--recalibrate"], "not allowed with argument --calibration"),
+        (
+            ["plan", "--scene", "s.json", "--target", "0", "--json", "p.json", "--planner", "RRTconnect"],
+            "--planner: unknown OMPL planner 'RRTconnect'; valid planners: ",
+        ),
+        (["bench", "planning", "--json", "x.json", "--planner", "Foo"], "unknown OMPL planner 'Foo'"),
     ],
 )
 def test_a_bad_number_is_refused_before_any_work(argv, named, capsys):

@@ -177,3 +177,18 @@ def test_an_output_may_not_replace_a_recordings_own_files_or_the_scene_but_its_c
     argv = ["plan", "--scene", str(scene), "--target", "0", "--json", str(scene)]
     assert main(argv) == 1 and "would overwrite the input" in capsys.readouterr().err
     assert scene.read_text() == "{}"
+
+
+@pytest.mark.parametrize(
+    "argv, named",
+    [
+        (["bench", "planning", "--part", "mbm", "--problems"], "no MotionBenchMaker problems there"),
+        (["bench", "perception", "--scenes", "1", "--data"], "no such folder"),
+    ],
+)
+def test_a_benchmarks_data_folder_given_by_name_must_be_there(tmp_path, capsys, argv, named):
+    """Absent shared data is skipped (the default folder); a folder asked for that is not there is an error."""
+    out = tmp_path / "bench.json"
+    assert main([*argv, str(tmp_path / "nope"), "--json", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'nope'}: {named}" in err and not out.exists()
