@@ -8,7 +8,7 @@ from perception.depth import cloud_to_depth, depth_to_cloud, pixel_rays, project
 from perception.errors import PerceptionError
 from perception.frame import DepthCamera, DepthFrame
 from perception.graph import CylinderGraph
-from perception.matching import Detection
+from perception.matching import Detection, exclusive_detections
 from perception.parse import SceneModel, parse_scene
 from perception.parse_config import MatchConfig, ParseConfig, load_parse_config
 from perception.realsense import RealSenseCamera
@@ -40,6 +40,7 @@ __all__ = [
     "depth_to_cloud",
     "detect",
     "estimate_board_pose",
+    "exclusive_detections",
     "find_corners",
     "goes_on_through",
     "load_parse_config",

@@ -35,6 +35,7 @@ from perception.parse_config import MatchConfig
 __all__ = [
     "JUNCTION_REACH_RADII",
     "Detection",
+    "exclusive_detections",
     "interior_junction",
     "match_graph",
     "match_objects",
@@ -680,6 +681,29 @@ def match_graph(
         one_sided,
         cfg.max_per_object,
     )
+
+
+def exclusive_detections(detections: Sequence[Detection]) -> list[Detection]:
+    """Detections of several templates with each scene cylinder in one of them at most, best first.
+
+    Each template's matcher uses a cylinder once, but templates do not see each other's matches:
+    each part of a T is also a straight pipe of its radius, and a T seen on one side of its
+    branch is also an elbow. Of detections that share a cylinder the one that explains more is
+    kept: more template nodes matched, then more complete (a part seen on one side counts half),
+    then the better score.
+    """
+
+    def explains(d: Detection) -> tuple[int, float, float]:
+        return len({t for t, _ in d.matches}), d.completeness, d.score
+
+    kept: list[Detection] = []
+    claimed: set[int] = set()
+    for d in sorted(detections, key=explains, reverse=True):
+        mine = {c for _, c in d.matches}
+        if not mine & claimed:
+            kept.append(d)
+            claimed |= mine
+    return sorted(kept, key=lambda d: (d.completeness, d.score), reverse=True)
 
 
 def match_objects(

@@ -124,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
     from perception.cloud_io import read_cloud
+    from perception.matching import exclusive_detections
     from perception.parse import parse_scene
     from perception.parse_config import load_parse_config
     from perception.templates import detect, template_from_name
@@ -149,7 +150,8 @@ def run(args: argparse.Namespace) -> int:
     detections = []
     for tpl in templates:
         detections += detect(tpl, scene, cfg.matching, seed=cfg.seed, viewpoint=viewpoint)
-    scene = scene.with_detections(detections, time.perf_counter() - t0 if templates else None)
+    # several templates may each explain the same cylinders (a T's run is a straight pipe too)
+    scene = scene.with_detections(exclusive_detections(detections), time.perf_counter() - t0 if templates else None)
 
     args.json.write_text(json.dumps(scene.to_json(), indent=2) + "\n")
     import yaml

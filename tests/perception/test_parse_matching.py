@@ -362,3 +362,36 @@ def test_the_callers_review_of_each_match_picks_between_look_alike_assignments()
     # revised: the right one's hidden side confirmed (counted whole) beats the other's score
     whole = best(lambda d: replace(d, completeness=1.0, one_sided=()) if sorted(d.matches) == right else d)
     assert sorted(whole.matches) == right and whole.completeness == 1.0
+
+
+def _detection(template, matches, completeness=1.0, score=0.9):
+    from perception.matching import Detection
+
+    return Detection(template, 0, np.eye(4), score, completeness, tuple(matches), np.zeros((0, 4, 4)))
+
+
+def test_templates_that_claim_the_same_cylinders_leave_them_to_the_one_that_explains_more():
+    from perception.matching import exclusive_detections
+
+    tee = _detection("tee", [(0, 10), (1, 11)], score=0.95)
+    straight_on_run = _detection("straight", [(0, 10)], score=1.0)  # better score, one node
+    straight_apart = _detection("straight", [(0, 12)], score=0.8)
+    elbow_complete = _detection("elbow", [(0, 20), (1, 21)])  # a T seen on one side of its branch ...
+    tee_one_sided = _detection("tee", [(0, 20), (1, 21)], completeness=0.75, score=0.99)  # ... or this
+    kept = exclusive_detections([straight_on_run, tee, straight_apart, tee_one_sided, elbow_complete])
+    assert [id(d) for d in kept] == [id(tee), id(elbow_complete), id(straight_apart)]  # completeness, then score
+    assert exclusive_detections([]) == []
+
+
+def test_a_tee_and_a_straight_template_on_a_tee_give_one_detection_the_tee():
+    from perception.matching import exclusive_detections
+
+    T = _pose(_rot([0.3, -0.2, 1.0], 0.7), [0.4, -0.1, 0.05])
+    scene = build_graph(_transform_nodes(_tee(), T))
+    straight = build_graph([Node(0, 0.025, 0.22, np.zeros(3), np.array([1.0, 0, 0]))])
+    rng = np.random.default_rng(0)
+    tees = match_objects(_tee(), [(0, scene)], CFG, rng, "tee")
+    straights = match_objects(straight, [(0, scene)], CFG, rng, "straight")
+    assert len(tees) == 1 and straights  # each template alone finds its match
+    (kept,) = exclusive_detections(tees + straights)
+    assert kept.template == "tee" and {c for _, c in kept.matches} == {10, 11}
