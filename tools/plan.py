@@ -9,6 +9,9 @@ through ``DynamixelArm`` on ``--port``.
 
 Parsed planes have no extent: each becomes a 1 cm slab behind the plane, limited to the
 cylinders' footprint plus ``--plane-margin``, so that the box floor and walls are obstacles.
+With ``--cell`` the bin and the table are known instead, as in the loop: they are the
+obstacles, and the planes' slabs (as wide as the scene, they also shut out approaches over the
+walls) are not used.
 """
 
 from __future__ import annotations
@@ -40,6 +43,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="extent of plane slabs beyond the cylinders, m",
     )
     parser.add_argument(
+        "--cell",
+        type=Path,
+        default=None,
+        help="the bin and table (tools/config/cell_example.yaml is the simulated cell): obstacles in place of the "
+        "parsed planes' slabs; a recording is parsed inside the bin only, as the loop does",
+    )
+    parser.add_argument(
         "--mobile-base",
         action="store_true",
         help="add the mobile base under the arm (a Pioneer P3-DX class body) as an obstacle",
@@ -61,13 +71,19 @@ def _read_scene(path: Path) -> dict:
         raise ToolError(f"{path}: not JSON ({e})") from None
 
 
-def _parse_recording(folder: Path, seed: int) -> dict:
+def _parse_recording(folder: Path, seed: int, cell=None) -> dict:
     from perception.parse import parse_scene
     from perception.parse_config import load_parse_config
     from tools.parse import load_recording_cloud
 
     cfg = load_parse_config(None).model_copy(update={"seed": seed})
     points, viewpoint = load_recording_cloud(folder)
+    if cell is not None:  # the walls and the table are known: the loop parses the bin's inside alone
+        from planning.active import ActiveConfig
+
+        inside = cell.inside(points, ActiveConfig().wall_clearance_m)
+        points = points[inside]
+        viewpoint = viewpoint if np.shape(viewpoint) == (3,) else viewpoint[inside]
     return parse_scene(points, cfg, viewpoint=viewpoint).to_json()
 
 
@@ -101,15 +117,19 @@ def _plane_slabs(scene: dict, margin_m: float):
     return out
 
 
-def _world(scene: dict, args):
+def _world(scene: dict, args, cell=None):
     from planning.world import world_from_parse, world_from_truth
 
     if "_recording" in scene:
-        scene = _parse_recording(Path(scene["_recording"]), args.seed)
+        scene = _parse_recording(Path(scene["_recording"]), args.seed, cell)
     if "cylinders" in scene:
+        if cell is not None:
+            return world_from_parse(scene, box=cell.box_dict(), table=cell.table_dict()), "parse"
         world = world_from_parse(scene, box=scene.get("box"), table=scene.get("table"))
         return world.with_obstacles(_plane_slabs(scene, args.plane_margin)), "parse"
     if "objects" in scene or "scene" in scene:
+        if cell is not None:
+            raise ToolError(f"--cell: {args.scene} is the simulator's truth, which holds its own bin and table")
         return world_from_truth(scene), "truth"
     raise ToolError(f"{args.scene}: not a parse JSON (cylinders), a recording or a simulator truth (objects)")
 
@@ -150,8 +170,15 @@ def run(args: argparse.Namespace) -> int:
     from planning.timing import TimingConfig
     from robot import load_robot
 
+    cell = None
+    if args.cell is not None:
+        from tools.cell import load_cell
+
+        if not args.cell.is_file():
+            raise FileNotFoundError(f"--cell file not found: {args.cell}")
+        cell = load_cell(args.cell)
     robot = load_robot(args.robot)
-    world, kind = _world(_read_scene(args.scene), args)
+    world, kind = _world(_read_scene(args.scene), args, cell)
     if args.mobile_base:
         from planning.world import mobile_base_obstacle
 

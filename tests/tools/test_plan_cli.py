@@ -144,3 +144,73 @@ def test_a_failed_execution_keeps_the_plan(tmp_path, monkeypatch):
     report = json.loads(out.read_text())
     assert report["target"] == "straight_0" and len(report["approach"]["q"]) >= 2
     assert report["execution"]["error"] == "did not finish"
+
+
+def _parsed_in_the_example_cell(radius_m: float = 0.011) -> dict:
+    """A parse JSON of one pipe on the example cell's box floor, with the floor and one wall as planes."""
+    from tools.cell import EXAMPLE, load_cell
+
+    cell = load_cell(EXAMPLE)
+    floor_z, c = float(cell.T_base_box[2, 3]), cell.box_center_base
+    x_wall = float(c[0] + cell.box_inner_m[0] / 2)
+    return {
+        "planes": [
+            {"normal": [0.0, 0.0, 1.0], "d": -floor_z, "inliers": 5000},
+            {"normal": [1.0, 0.0, 0.0], "d": -x_wall, "inliers": 800},  # the plane search found one wall of four
+        ],
+        "cylinders": [
+            {
+                "id": 0,
+                "object": 0,
+                "center": [float(c[0]), float(c[1]), floor_z + radius_m],
+                "axis": [0.0, 1.0, 0.0],
+                "radius_m": radius_m,
+                "length_m": 0.16,
+                "inliers": 300,
+            }
+        ],
+        "objects": [{"id": 0, "points": 300, "cylinders": [0], "edges": []}],
+        "detections": [],
+    }
+
+
+def test_a_cell_puts_the_known_bin_and_table_in_place_of_the_parsed_planes(tmp_path):
+    """Without a cell, walls the plane search missed are no obstacles; with it, all four are, and
+    the plan's approach re-checked densely with a fresh checker against them is collision-free."""
+    import argparse
+
+    from planning.collision import CollisionChecker
+    from planning.grasp_planner import dense_check
+    from planning.motion import EdgeResolution
+    from robot import load_robot
+    from robot.trajectory import JointTrajectory
+    from tools.cell import EXAMPLE, load_cell
+    from tools.plan import _world
+
+    parsed = _parsed_in_the_example_cell()
+    args = argparse.Namespace(scene="scene.json", plane_margin=0.15, seed=0)
+    slabs, _ = _world(parsed, args)
+    boxed, _ = _world(parsed, args, load_cell(EXAMPLE))
+    assert sorted(o.name for o in slabs.obstacles if o.role != "pipe") == ["plane_0", "plane_1"]
+    names = {o.name for o in boxed.obstacles}
+    assert {"box/wall_x+", "box/wall_x-", "box/wall_y+", "box/wall_y-", "table"} <= names
+    assert not any(n.startswith("plane_") for n in names)
+
+    scene, out = tmp_path / "scene.json", tmp_path / "plan.json"
+    scene.write_text(json.dumps(parsed))
+    assert main(["plan", "--scene", str(scene), "--cell", str(EXAMPLE), "--target", "0", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    robot = load_robot("cyton")
+    bin_and_table = boxed.without(o.name for o in boxed.obstacles if o.role == "pipe")
+    approach = JointTrajectory(np.asarray(report["approach"]["t_s"]), np.asarray(report["approach"]["q"]))
+    dense_check(CollisionChecker(robot, bin_and_table), EdgeResolution(robot, 0.005, 0.02), approach)
+
+
+def test_a_cell_is_refused_with_the_simulators_truth(tmp_path, capsys):
+    from tools.cell import EXAMPLE
+
+    scene = tmp_path / "truth.json"
+    scene.write_text(json.dumps(_truth()))
+    argv = ["plan", "--scene", str(scene), "--cell", str(EXAMPLE), "--target", "0", "--json", str(tmp_path / "p.json")]
+    assert main(argv) == 1
+    assert "holds its own bin and table" in capsys.readouterr().err
