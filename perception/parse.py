@@ -19,6 +19,7 @@ from perception.cylinders import (
     extract_cylinders,
     merge_collinear,
     narrow_duplicates,
+    point_line_distance,
     refit_at_junctions,
 )
 from perception.errors import CloudError
@@ -170,6 +171,49 @@ def _junctions(fits, gap_m: float, reach_m: float) -> list[tuple[int, int]]:
             if abs(tf) <= f.length_m / 2 + g.radius_m + reach_m and abs(tg) <= g.length_m / 2 + f.radius_m + reach_m:
                 out.append((i, j))
     return out
+
+
+def _objects(points, point_cluster, n_clusters: int, fits, fit_clusters, junctions):
+    """The object of each cylinder and of each point, and the number of objects.
+
+    Cylinders that meet at a junction are one object (the normal-angle condition of the
+    clustering cuts a T or an elbow where its parts meet), and so are the pieces of one cylinder
+    merged across clusters. Cylinders of one cluster that do not meet are not: pipes that touch
+    fall into one cluster. A cluster's points off its cylinders go to the object of the
+    cylinder of that cluster whose surface (within its extent) is nearest; a cluster without
+    cylinders is an object of its own.
+
+    Args:
+        fit_clusters: per cylinder, the clusters its pieces came from.
+        junctions: index pairs of cylinders that meet.
+
+    Returns:
+        ``(fit_object (K,), point_object (N,) with -1 for points of no cluster, n_objects)``.
+    """
+    k = len(fits)
+    _, fit_object = np.unique(_union_find(k, [list(p) for p in junctions]), return_inverse=True)
+    n_fit_objects = int(fit_object.max()) + 1 if k else 0
+    member = np.zeros((n_clusters, k), bool)  # cluster x cylinder
+    for i, clusters in enumerate(fit_clusters):
+        member[clusters, i] = True
+    bare = np.flatnonzero(~member.any(axis=1))
+    cluster_object = np.full(n_clusters, -1, np.int64)
+    cluster_object[bare] = n_fit_objects + np.arange(len(bare))
+    cluster = np.maximum(point_cluster, 0)
+    point_object = np.where(point_cluster >= 0, cluster_object[cluster], -1) if n_clusters else point_cluster.copy()
+    todo = np.flatnonzero((point_cluster >= 0) & (point_object < 0))
+    if len(todo):  # a few dozen cylinders a scene: one column each
+        p = points[todo]
+        dist = np.empty((len(todo), k))
+        for i, f in enumerate(fits):
+            t = (p - f.center) @ f.axis
+            radial = np.abs(point_line_distance(p, f.center, f.axis) - f.radius_m)
+            dist[:, i] = np.hypot(radial, np.maximum(np.abs(t) - 0.5 * f.length_m, 0.0))
+        dist[~member[cluster[todo]]] = np.inf
+        point_object[todo] = fit_object[np.argmin(dist, axis=1)]
+    for i, f in enumerate(fits):
+        point_object[f.inliers] = fit_object[i]
+    return fit_object, point_object, n_fit_objects + len(bare)
 
 
 def _union_find(n: int, groups: list[list[int]]) -> np.ndarray:
@@ -412,15 +456,8 @@ def parse_scene(
         [f for k, f in enumerate(merged) if k not in dup],
         [g for k, g in enumerate(groups) if k not in dup],
     )
-    # clusters joined by a merged cylinder are one object, and so are clusters whose cylinders
-    # meet at a junction (the normal-angle condition cuts a T or an elbow where its parts meet)
     cluster_groups = [[fit_cluster[g] for g in grp] for grp in groups]
     junctions = _junctions(merged, yc.junction_gap_m, yc.junction_reach_m)
-    links = [
-        [cluster_groups[i][0], cluster_groups[j][0]]
-        for i, j in junctions
-        if cluster_groups[i][0] != cluster_groups[j][0]
-    ]
     if yc.refit_junctions and junctions:
         merged = refit_at_junctions(
             merged,
@@ -435,17 +472,10 @@ def parse_scene(
             rays=rays,
             weights=counts,
         )
-    root = _union_find(n_clusters, cluster_groups + links) if n_clusters else np.empty(0, np.int64)
     timings["cylinders"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    roots, object_of_cluster = np.unique(root, return_inverse=True) if n_clusters else (np.empty(0), np.empty(0, int))
-    point_object = (
-        np.where(point_cluster >= 0, object_of_cluster[np.maximum(point_cluster, 0)], -1)
-        if n_clusters
-        else np.full(len(vox), -1, np.int64)
-    )
-    fit_object = [int(object_of_cluster[cluster_groups[i][0]]) for i in range(len(merged))]
+    fit_object, point_object, n_objects = _objects(vox, point_cluster, n_clusters, merged, cluster_groups, junctions)
     # ids: by object, then by size (the graph's insertion order: largest primitive first)
     order_fits = sorted(range(len(merged)), key=lambda i: (fit_object[i], -len(merged[i].inliers)))
     cylinders: list[Cylinder] = []
@@ -455,7 +485,7 @@ def parse_scene(
         cylinders.append(
             Cylinder(
                 new_id,
-                fit_object[i],
+                int(fit_object[i]),
                 f.center,
                 f.axis,
                 float(f.radius_m),
@@ -468,8 +498,8 @@ def parse_scene(
         )
         point_cylinder[f.inliers] = new_id
     objects = []
-    n_points = np.bincount(point_object[point_object >= 0], minlength=len(roots))
-    for o in range(len(roots)):
+    n_points = np.bincount(point_object[point_object >= 0], minlength=n_objects)
+    for o in range(n_objects):
         cyl = [c for c in cylinders if c.object == o]
         graph = build_graph([Node(c.id, c.radius_m, c.length_m, c.center, c.axis) for c in cyl])
         objects.append(SceneObject(o, int(n_points[o]), tuple(c.id for c in cyl), graph))

@@ -95,6 +95,28 @@ def test_a_cloud_with_no_point_left_is_an_empty_scene(viewpoint):
 
 
 @pytest.mark.slow
+def test_pipes_touching_side_by_side_are_two_objects_and_a_tees_parts_one():
+    """Touching pipes fall into one cluster (measured: one object of both before cylinders that
+    do not meet were told apart); the parts of a T meet at its junction."""
+    rng = np.random.default_rng(0)
+    r = 0.02
+    table = view_plane([0, 0, -1.0], 0.8, 0.3, 0.001, rng)
+    left, _ = view_cylinder([0.0, -r, 0.8 - r], [1.0, 0, 0], r, 0.25, 0.001, rng)
+    right, _ = view_cylinder([0.0, r, 0.8 - r], [1.0, 0, 0], r, 0.25, 0.001, rng)
+    sm = parse_scene(np.vstack([table, left, right]), viewpoint=np.zeros(3))
+    assert len(sm.cylinders) == 2
+    a, b = sm.cylinders
+    assert a.object != b.object
+    for c in sm.cylinders:  # each object's points are its pipe's: its side of where they touch (a voxel's 4 mm)
+        y = sm.points[sm.point_object == c.object, 1] * np.sign(c.center[1])
+        assert len(y) >= c.inliers and y.min() > -0.004
+
+    run, _ = view_cylinder([0.0, 0.0, 0.8 - r], [1.0, 0, 0], r, 0.25, 0.001, rng)
+    branch, _ = view_cylinder([0.0, r + 0.05, 0.8 - r], [0, 1.0, 0], r, 0.1, 0.001, rng)
+    sm = parse_scene(np.vstack([table, run, branch]), viewpoint=np.zeros(3))
+    assert len(sm.cylinders) == 2 and len({c.object for c in sm.cylinders}) == 1
+
+
 def test_rendered_tee_is_detected_at_its_pose():
     from perception.camera import Intrinsics
     from perception.depth import depth_to_cloud
