@@ -338,6 +338,7 @@ _ARC_GAP_SPACINGS = 2.0  # neighbouring voxel centroids on a surface are up to ~
 # _refit_shared: a cylinder is refitted when the points it lost to the others and won from them
 # are this share of its inliers or more, on at most this many points, starting from its fit
 _REFIT_CHANGE = 0.1
+_CANDIDATES = 3  # distinct hypotheses tried in turn, best first, before a draw counts as failed
 _REFIT_POINTS = 1500
 _REFIT_ITERATIONS = 4
 _PARTNER_SE = 1.0  # see refit_at_junctions
@@ -649,7 +650,29 @@ def _make_fit(points, rays, weights, idx, c, a, r, loss_scale_m, spacing_m=0.0):
     )
 
 
-def _best_hypothesis(
+def _same_model(m1, m2) -> bool:
+    """Whether two cylinder hypotheses (c, a, r) are one: radii within a quarter, axes within
+    10 degrees, and each axis line within half a radius of the other's point."""
+    (c1, a1, r1), (c2, a2, r2) = m1, m2
+    if abs(r1 - r2) > 0.25 * max(r1, r2) or abs(float(a1 @ a2)) < np.cos(np.radians(10.0)):
+        return False
+    w = c2 - c1
+    return float(np.linalg.norm(w - (w @ a1) * a1)) < 0.5 * max(r1, r2)
+
+
+def _ranked_with(best: list, candidate: tuple, keep: int) -> list:
+    """``best`` ((model, score) of distinct models, best first, at most ``keep``) with
+    ``candidate`` ranked in: it replaces the same model scored lower, and is dropped for the
+    same model scored as high."""
+    model, score = candidate
+    same = [x for x in best if _same_model(x[0], model)]
+    if any(s >= score for _, s in same):
+        return best
+    rest = [x for x in best if all(x is not y for y in same)]
+    return sorted([*rest, candidate], key=lambda x: -x[1])[:keep]
+
+
+def _best_hypotheses(
     points,
     normals,
     sub,
@@ -663,10 +686,12 @@ def _best_hypothesis(
     distance_m,
     cos_min,
     rays=None,
+    keep=1,
 ):
+    """The ``keep`` best distinct hypotheses, ``[((c, a, r), score), ...]`` best first (none: [])."""
     cos_pair = np.cos(np.radians(8.0))  # nearly parallel normals give an ill-defined axis
     ps, ns = points[sub], normals[sub]
-    best, best_score = None, 0
+    best: list[tuple[tuple, float]] = []
     for _ in range(batches):
         m = 4 * batch_size
         i = rng.integers(0, len(sub), m)
@@ -689,12 +714,13 @@ def _best_hypothesis(
             top = np.argsort(score)[-_RESCORED:]
             score = np.zeros_like(score)
             score[top] = _score(ps, ns, c[top], a[top], r[top], distance_m, cos_min, rays[sub])
-        k = int(np.argmax(score))
-        if score[k] > best_score:
-            best_score, best = float(score[k]), (c[k], a[k], float(r[k]))
-        if best_score > 0.6 * len(sub):  # a clear winner: more draws would not change it
+        for k in np.argsort(score)[::-1][: 2 * keep]:
+            if score[k] <= 0:
+                break
+            best = _ranked_with(best, ((c[k], a[k], float(r[k])), float(score[k])), keep)
+        if best and best[0][1] > 0.6 * len(sub):  # a clear winner: more draws would not change it
             break
-    return best, best_score
+    return best
 
 
 def extract_cylinders(
@@ -792,32 +818,10 @@ def extract_cylinders(
         c, a, r = refit(idx[(t_idx >= win[0]) & (t_idx <= win[1])], refine_points, c, a, r)
         return c, a, r, _finish(points, normals, free, c, a, r, distance_m, cos_min, max_gap_m, window=win, rays=rays)
 
-    free = np.arange(len(points))
-    taken = np.zeros(len(points), bool)  # points that accepted cylinders took out of the pool
-    fits: list[CylinderFit] = []
-    failures = 0
-    # a cluster that yields nothing at the first try is given up (clutter); one with cylinders
-    # gets a few more tries for the rest
-    while len(fits) < max_cylinders and len(free) >= min_inliers and failures < (3 if fits else 2):
-        sub = free if len(free) <= sample_size else rng.choice(free, sample_size, replace=False)
-        best, score = _best_hypothesis(
-            points,
-            normals,
-            sub,
-            rng,
-            batches=batches,
-            batch_size=batch_size,
-            radius_min_m=radius_min_m,
-            radius_max_m=radius_max_m,
-            pair_max_distance_m=pair_max_distance_m,
-            distance_m=distance_m,
-            cos_min=cos_min,
-            rays=rays,
-        )
-        # an MSAC score is about half the inlier count for noise filling the band
-        if best is None or 2.0 * score * len(free) / len(sub) < min_inliers:
-            break
-        c, a, r = best
+    def attempt(c, a, r):
+        """One hypothesis refined, cut to its consistent extent and checked: ``(fit, None)`` when
+        it stands, ``(None, its inliers)`` when it fails the checks, ``(None, None)`` when
+        nothing is left of it."""
         # refine on a band wider than the inlier band (robust loss), then select the inliers
         for band, cap in ((2.0, refine_points // 2), (1.5, refine_points)):
             ray = None if rays is None else rays[free]
@@ -828,9 +832,8 @@ def extract_cylinders(
             c, a, r = refit(cand, cap, c, a, r)
         fin = _finish(points, normals, free, c, a, r, distance_m, cos_min, max_gap_m, rays=rays)
         if fin is None:
-            failures += 1
-            continue
-        idx, center, length, lo, hi = fin
+            return None, None
+        idx = fin[0]
         t_idx = (points[idx] - c) @ a
         # residuals signed outward (a ray residual is negative in front of the surface)
         if rays is not None:
@@ -849,15 +852,58 @@ def extract_cylinders(
                 if win is not None:
                     c, a, r, fin = trimmed(fin[0], t_fin, c, a, r, win)
             if fin is None:
-                failures += 1
-                continue
-            idx, center, length, lo, hi = fin
+                return None, None
+        idx, center, length, lo, hi = fin
         arc = arc_coverage_deg(points[idx], center, a, _ARC_GAP_SPACINGS * point_spacing_m)
         ok = (
             arc_supported(points[idx], center, a, arc, min_inliers, min_arc_deg, narrow_arc_deg, distance_m)
             and radius_min_m <= r <= radius_max_m
             and length >= min_length_m
         )
+        return ((c, a, r, idx, center, length, lo, hi, arc), None) if ok else (None, idx)
+
+    free = np.arange(len(points))
+    taken = np.zeros(len(points), bool)  # points that accepted cylinders took out of the pool
+    fits: list[CylinderFit] = []
+    failures = 0
+    # a cluster that yields nothing at the first try is given up (clutter); one with cylinders
+    # gets a few more tries for the rest. A try takes the best hypothesis that passes the checks
+    # of the few best distinct ones: the best can fail where a good one is next (a cylinder laid
+    # across the tops of two pipes side by side, 40 degrees of arc, took both tops with it: two
+    # clean pipes gave no cylinder)
+    while len(fits) < max_cylinders and len(free) >= min_inliers and failures < (3 if fits else 2):
+        sub = free if len(free) <= sample_size else rng.choice(free, sample_size, replace=False)
+        ranked = _best_hypotheses(
+            points,
+            normals,
+            sub,
+            rng,
+            batches=batches,
+            batch_size=batch_size,
+            radius_min_m=radius_min_m,
+            radius_max_m=radius_max_m,
+            pair_max_distance_m=pair_max_distance_m,
+            distance_m=distance_m,
+            cos_min=cos_min,
+            rays=rays,
+            keep=_CANDIDATES,
+        )
+        # an MSAC score is about half the inlier count for noise filling the band
+        ranked = [(m, score) for m, score in ranked if 2.0 * score * len(free) / len(sub) >= min_inliers]
+        if not ranked:
+            break
+        found, refused = None, None
+        for model, _ in ranked:
+            found, rejected = attempt(*model)
+            if found is not None:
+                break
+            refused = rejected if refused is None else refused
+        if found is None:
+            failures += 1
+            if refused is not None:  # never draw from the same points again
+                free = np.setdiff1d(free, refused, assume_unique=True)
+            continue
+        c, a, r, idx, center, length, lo, hi, arc = found
         # points this surface explains (a wider band, any normal, within its extent) leave the pool
         # with it, so that its noisy fringe does not come back as a spurious cylinder
         v = points[free] - c
@@ -872,10 +918,6 @@ def extract_cylinders(
             cos_radial = np.abs(np.einsum("ij,ij->i", normals[free], radial)) / np.maximum(d, 1e-12)
             explained &= cos_radial > _COS_TANGENT
         explained[np.searchsorted(free, idx)] = True
-        if not ok:
-            failures += 1
-            free = np.setdiff1d(free, idx, assume_unique=True)  # never draw from the same points again
-            continue
         res = _residuals(points[idx], None if rays is None else rays[idx], c, a, r)
         fits.append(
             CylinderFit(

@@ -429,7 +429,7 @@ def test_points_on_the_side_of_a_cylinder_its_sensor_could_not_see_are_not_its_i
 def test_hypotheses_are_scored_without_the_points_their_sensor_could_not_see():
     # the whole circle of a 30 mm pipe within the band: a hypothesis's consensus counts the half
     # the camera faces (and a strip past the silhouette that noise could move there), not the rest
-    from perception.cylinders import _best_hypothesis, perpendicular_basis
+    from perception.cylinders import _best_hypotheses, perpendicular_basis
 
     rng = np.random.default_rng(12)
     c, a, r = np.array([0.0, 0.0, 0.9]), np.array([1.0, 0, 0]), 0.03
@@ -448,8 +448,8 @@ def test_hypotheses_are_scored_without_the_points_their_sensor_could_not_see():
         cos_min=np.cos(np.radians(30)),
     )
     sub = np.arange(len(pts))
-    _, blind = _best_hypothesis(pts, normals, sub, np.random.default_rng(0), **kw)
-    best, seen = _best_hypothesis(pts, normals, sub, np.random.default_rng(0), rays=rays, **kw)
+    ((_, blind),) = _best_hypotheses(pts, normals, sub, np.random.default_rng(0), **kw)
+    ((best, seen),) = _best_hypotheses(pts, normals, sub, np.random.default_rng(0), rays=rays, **kw)
     assert blind > 0.95 * len(pts)
     assert 0.4 * len(pts) < seen < 0.7 * len(pts)
     assert abs(best[2] - r) < 0.001 and _angle_deg(best[1], a) < 1.0

@@ -117,6 +117,39 @@ def test_pipes_touching_side_by_side_are_two_objects_and_a_tees_parts_one():
     assert len(sm.cylinders) == 2 and len({c.object for c in sm.cylinders}) == 1
 
 
+_TOPS_AS_A_PLANE = pytest.mark.xfail(
+    strict=True,
+    reason="known: the tops of two touching pipes of one size pass as a plane (their coarse normals' "
+    "convexity 2.9 per m, 3.0 refused; the table and box planes reach 1.8) and the flanks left are too narrow",
+)
+
+
+@pytest.mark.parametrize(
+    ("seed", "gap_m"),
+    [
+        pytest.param(seed, gap, marks=_TOPS_AS_A_PLANE if (seed, gap) == (1, 0.0) else ())
+        for seed in range(4)
+        for gap in (0.0, 0.002, 0.005)
+    ],
+)
+def test_pipes_side_by_side_are_both_found(seed, gap_m):
+    """A cylinder laid across the tops of two pipes side by side (r 49 mm, 40 degrees of arc)
+    can outscore each pipe; it fails the arc check, and the pipes must still be found (measured
+    before the next best hypotheses were tried: one or both pipes lost on 5 of these 12 clouds)."""
+    rng = np.random.default_rng(seed)
+    r = 0.02
+    table = view_plane([0, 0, -1.0], 0.8, 0.3, 0.001, rng)
+    pipes = [
+        view_cylinder([0.0, side * (r + gap_m / 2), 0.8 - r], [1.0, 0, 0], r, 0.25, 0.001, rng)[0] for side in (-1, 1)
+    ]
+    sm = parse_scene(np.vstack([table, *pipes]), viewpoint=np.zeros(3))
+    assert len(sm.cylinders) == 2
+    for side in (-1, 1):
+        c = min(sm.cylinders, key=lambda c: abs(c.center[1] - side * (r + gap_m / 2)))
+        assert abs(c.radius_m - r) < 0.001 and _angle_deg(c.axis, [1.0, 0, 0]) < 1.0
+        assert abs(c.center[1] - side * (r + gap_m / 2)) < 0.002
+
+
 def test_rendered_tee_is_detected_at_its_pose():
     from perception.camera import Intrinsics
     from perception.depth import depth_to_cloud
