@@ -75,6 +75,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=rng_seed, default=0, help="seed of every random choice")
     parser.add_argument("--objects", type=non_negative, default=5, help="pipes in the box")
+    parser.add_argument(
+        "--radius-range",
+        type=positive_number,
+        nargs=2,
+        default=None,
+        metavar=("LO", "HI"),
+        help="pipe radii, m (default: the generator's 0.012-0.02; the Cyton's gripper takes up to 0.013)",
+    )
     parser.add_argument("--camera", default="xtion", help="intrinsics preset: xtion, kinect, d405")
     parser.add_argument("--noise", default="blensor", choices=("none", "blensor", "nguyen"), help="depth-noise model")
     for option, default, what in (  # sizes of the simulated errors: 0 is none
@@ -107,7 +115,10 @@ def build_config(args: argparse.Namespace) -> ScanConfig:
             board=args.board,
             tracker=args.tracker,
             camera=args.camera,
-            scene=SceneConfig(n_objects=0 if args.board else args.objects),
+            scene=SceneConfig(
+                n_objects=0 if args.board else args.objects,
+                **({} if args.radius_range is None else {"radius_range_m": tuple(args.radius_range)}),
+            ),
             noise=NoiseConfig(model=args.noise, sigma_px=args.sigma_px, global_px=args.global_px),
             encoder_noise_rad=args.encoder_noise_deg * DEG,
             joint_offset_sigma_rad=args.joint_offset_deg * DEG,

@@ -61,6 +61,15 @@ def test_scan_cli_writes_a_consistent_recording(tmp_path, cyton):
     assert main(["scan", "--sim", "--views", "2", "--out", str(out)]) == 1  # exists: refuse to overwrite
 
 
+def test_scan_pipes_can_be_sized_for_the_gripper(tmp_path):
+    """The generator's default radii (12-20 mm) are mostly more than the Cyton's gripper takes (13 mm)."""
+    out = tmp_path / "rec"
+    argv = ["scan", "--sim", "--views", "1", "--objects", "4", "--radius-range", "0.009", "0.012", "--out", str(out)]
+    assert main(argv) == 0
+    radii = [c["radius_m"] for o in read_truth(out)["scene"]["objects"] for c in o["cylinders_base"]]
+    assert len(radii) >= 4 and all(0.009 <= r <= 0.012 for r in radii)
+
+
 def test_board_session_matches_the_truth(tmp_path):
     """End to end: the board's PnP pose in each frame agrees with the simulator's true camera pose."""
     from perception.board import Checkerboard, estimate_board_pose, find_corners
