@@ -156,9 +156,9 @@ def dense_check(checker: CollisionChecker, resolution: EdgeResolution, trajector
     raise TrajectoryCheckError(t, dense[k], checker.colliding_pairs(dense[k]))
 
 
-def _shoulder_reach(robot, resolution: EdgeResolution) -> tuple[np.ndarray, float]:
+def shoulder_reach(robot, tcp_frame: str = "tcp") -> tuple[np.ndarray, float]:
     """Origin of the second joint (fixed when the first turns about its own axis) and the most
-    the tcp can be away from it (sum of the link offsets)."""
+    the tcp can be away from it (sum of the link offsets), base frame, metres."""
     import pinocchio as pin
 
     model = robot.model
@@ -166,7 +166,8 @@ def _shoulder_reach(robot, resolution: EdgeResolution) -> tuple[np.ndarray, floa
         return np.zeros(3), np.inf
     data = model.createData()
     pin.forwardKinematics(model, data, pin.neutral(model))
-    return np.array(data.oMi[2].translation), float(resolution.reach_m[1] - resolution.margin_m)
+    resolution = EdgeResolution(robot, 0.01, 0.05, tcp_frame, margin_m=0.0)
+    return np.array(data.oMi[2].translation), float(resolution.reach_m[1])
 
 
 @dataclass(frozen=True)
@@ -383,7 +384,7 @@ def _plan(
 
     # Reachability first (cheap, vectorised): grasps beyond the arm's reach are skipped.
     resolution = EdgeResolution(robot, cfg.check_step_m, 0.05, cfg.tcp_frame, margin_m=0.1)
-    shoulder, reach = _shoulder_reach(robot, resolution)
+    shoulder, reach = shoulder_reach(robot, cfg.tcp_frame)
     P = np.array([g.T_base_grasp[:3, 3] for g in candidates])
     n_sampled = len(candidates)
     candidates = [g for g, ok in zip(candidates, np.linalg.norm(P - shoulder, axis=1) <= reach, strict=True) if ok]

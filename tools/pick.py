@@ -66,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
     template = template_from_name(args.template)
     robot = load_robot("cyton")
     cal.check_joints(robot)
+    _check_in_reach(workcell, robot, args.cell)
     if not args.look_only:
         _check_graspable(template, robot)
     # in the model's joint order, which also checks the servo table's joints before the camera opens
@@ -118,6 +119,24 @@ def run(args: argparse.Namespace) -> int:
     (args.out / "report.json").write_text(json.dumps(report, indent=2))
     progress(f"report: {args.out / 'report.json'}")
     return 0 if result.detection is not None and (args.look_only or result.grasp is not None) else 1
+
+
+def _check_in_reach(cell, robot, path) -> None:
+    """Refuse a bin no part of which the arm reaches: a cell file in millimetres, or in another frame."""
+    from planning.grasp_planner import shoulder_reach
+    from tools.errors import ToolError
+
+    shoulder, reach = shoulder_reach(robot)
+    T = cell.T_base_box
+    local = (shoulder - T[:3, 3]) @ T[:3, :3]  # in the box's frame: its inner volume is a box from z = 0
+    lo = np.array([-cell.box_inner_m[0] / 2, -cell.box_inner_m[1] / 2, 0.0])
+    hi = np.array([cell.box_inner_m[0] / 2, cell.box_inner_m[1] / 2, cell.box_inner_m[2]])
+    gap = float(np.linalg.norm(local - np.clip(local, lo, hi)))
+    if gap > reach:
+        raise ToolError(
+            f"--cell {path}: the bin's nearest point is {gap:.2f} m from the arm's shoulder, which reaches "
+            f"{reach:.2f} m: is the cell in metres, in the arm's base frame?"
+        )
 
 
 def _check_graspable(template, robot) -> None:

@@ -147,3 +147,15 @@ def test_the_default_target_fits_the_gripper_and_a_fat_one_is_refused_before_the
     if not o3d.t.io.RealSenseSensor.enumerate_devices():  # looking needs no grasp: it goes on to the camera
         assert main([*argv, "--look-only"]) == 1
         assert "RealSense camera is not connected" in capsys.readouterr().err
+
+
+def test_a_bin_out_of_reach_is_refused_before_the_hardware(tmp_path, capsys, cyton):
+    d = yaml.safe_load(EXAMPLE.read_text())
+    d["box"]["xyz_m"] = [1000 * v for v in d["box"]["xyz_m"]]  # measured in millimetres
+    (tmp_path / "cell.yaml").write_text(yaml.safe_dump(d))
+    cal = tmp_path / "cal.json"
+    cal.write_text(json.dumps({"T_flange_camera": cyton.T_flange_camera_nominal.tolist()}))
+    argv = ["pick", "--port", "/dev/does-not-exist", "--calibration", str(cal), "--cell", str(tmp_path / "cell.yaml")]
+    assert main([*argv, "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert "the bin's nearest point is" in err and "is the cell in metres" in err and "RealSense" not in err
