@@ -10,8 +10,8 @@ through ``DynamixelArm`` on ``--port``.
 Parsed planes have no extent: each becomes a 1 cm slab behind the plane, limited to the
 cylinders' footprint plus ``--plane-margin``, so that the box floor and walls are obstacles.
 With ``--cell`` the bin and the table are known instead, as in the loop: they are the
-obstacles, and the planes' slabs (as wide as the scene, they also shut out approaches over the
-walls) are not used.
+obstacles, and the planes' slabs are not used (each is as wide as the scene: a wall's reaches
+far above the real wall and shuts out the approaches over it).
 """
 
 from __future__ import annotations
@@ -163,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
         raise FileNotFoundError(f"no such scene: {args.scene}")
     if args.timeout <= 0:
         raise ToolError(f"--timeout must be > 0 seconds, got {args.timeout}")
-    check_output("--json", args.json, inputs=[args.scene])
+    check_output("--json", args.json, inputs=[args.scene, *([args.cell] if args.cell else [])])
 
     from planning.grasp_planner import GraspPlanConfig, plan_grasp
     from planning.motion import MotionConfig
