@@ -61,3 +61,16 @@ def ompl_planner(text: str) -> str:
     if text not in names:
         raise argparse.ArgumentTypeError(f"unknown OMPL planner {text!r}; valid planners: {', '.join(names)}")
     return text
+
+
+def add_radius_range(parser: argparse.ArgumentParser) -> None:
+    """``--radius-range LO HI``: the simulated pipes' radii in metres (None: the scene generator's)."""
+    parser.add_argument(
+        "--radius-range",
+        type=positive_number,
+        nargs=2,
+        default=None,
+        metavar=("LO", "HI"),
+        help="pipe radii of the generated scenes, m (default: the generator's 0.012-0.02; the Cyton's gripper "
+        "takes up to 0.013)",
+    )

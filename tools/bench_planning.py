@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.argtypes import ompl_planner, positive, positive_number
+from tools.argtypes import add_radius_range, ompl_planner, positive
 from tools.errors import ToolError
 
 
@@ -42,14 +42,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-exhaustive", action="store_true", help="skip the exhaustive search of failed scenes")
     parser.add_argument("--planner", type=ompl_planner, default="RRTConnect", help="OMPL planner for both parts")
-    parser.add_argument(
-        "--radius-range",
-        type=positive_number,
-        nargs=2,
-        default=None,
-        metavar=("LO", "HI"),
-        help="pipe radii of the generated scenes (default: the generator's)",
-    )
+    add_radius_range(parser)
 
 
 def _stats(x) -> dict:

@@ -26,7 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from perception.sim.noise import NoiseConfig
 from perception.sim.scene import SceneConfig
 from perception.sim.tracker import TrackerConfig
-from tools.argtypes import non_negative, non_negative_number, positive, positive_number, rng_seed
+from tools.argtypes import add_radius_range, non_negative, non_negative_number, positive, positive_number, rng_seed
 from tools.errors import ToolError, validation_summary
 
 DEG = math.pi / 180.0
@@ -75,14 +75,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=rng_seed, default=0, help="seed of every random choice")
     parser.add_argument("--objects", type=non_negative, default=5, help="pipes in the box")
-    parser.add_argument(
-        "--radius-range",
-        type=positive_number,
-        nargs=2,
-        default=None,
-        metavar=("LO", "HI"),
-        help="pipe radii, m (default: the generator's 0.012-0.02; the Cyton's gripper takes up to 0.013)",
-    )
+    add_radius_range(parser)
     parser.add_argument("--camera", default="xtion", help="intrinsics preset: xtion, kinect, d405")
     parser.add_argument("--noise", default="blensor", choices=("none", "blensor", "nguyen"), help="depth-noise model")
     for option, default, what in (  # sizes of the simulated errors: 0 is none
