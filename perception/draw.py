@@ -30,13 +30,13 @@ def draw_scene(scene, path: str | Path, title: str | None = None, max_points: in
     pts = scene.points
     rng = np.random.default_rng(seed)
     sel = np.arange(len(pts)) if len(pts) <= max_points else np.sort(rng.choice(len(pts), max_points, replace=False))
-    cmap = plt.get_cmap("tab20")
+    cmap = plt.get_cmap("tab10")  # tab20's every other colour is too pale to see on white
     obj = scene.point_object[sel]
     plane = scene.point_plane[sel]
     colors = np.full((len(sel), 4), (0.85, 0.85, 0.85, 1.0))
     colors[plane >= 0] = (0.7, 0.7, 0.75, 1.0)
     has = obj >= 0
-    colors[has] = cmap(obj[has] % 20)
+    colors[has] = cmap(obj[has] % 10)
     fig, axes = plt.subplots(1, 2, figsize=(14, 7))
     for ax, (i, j, name) in zip(axes, ((0, 1, "top (x-y)"), (0, 2, "side (x-z)")), strict=True):
         small = ~has
