@@ -173,25 +173,25 @@ def _junctions(fits, gap_m: float, reach_m: float) -> list[tuple[int, int]]:
     return out
 
 
-def _objects(points, point_cluster, n_clusters: int, fits, fit_clusters, junctions):
+def _objects(points, point_cluster, n_clusters: int, fits, fit_clusters, parts):
     """The object of each cylinder and of each point, and the number of objects.
 
-    Cylinders that meet at a junction are one object (the normal-angle condition of the
-    clustering cuts a T or an elbow where its parts meet), and so are the pieces of one cylinder
-    merged across clusters. Cylinders of one cluster that do not meet are not: pipes that touch
-    fall into one cluster. A cluster's points off its cylinders go to the object of the
-    cylinder of that cluster whose surface (within its extent) is nearest; a cluster without
-    cylinders is an object of its own.
+    Cylinders that are ``parts`` of one (meeting at a junction: the normal-angle condition of
+    the clustering cuts a T or an elbow where its parts meet) are one object, and so are the
+    pieces of one cylinder merged across clusters. Cylinders of one cluster that do not meet are
+    not: pipes that touch fall into one cluster. A cluster's points off its cylinders go to the
+    object of the cylinder of that cluster whose surface (within its extent) is nearest; a
+    cluster without cylinders is an object of its own.
 
     Args:
         fit_clusters: per cylinder, the clusters its pieces came from.
-        junctions: index pairs of cylinders that meet.
+        parts: index pairs of cylinders of one object.
 
     Returns:
         ``(fit_object (K,), point_object (N,) with -1 for points of no cluster, n_objects)``.
     """
     k = len(fits)
-    _, fit_object = np.unique(_union_find(k, [list(p) for p in junctions]), return_inverse=True)
+    _, fit_object = np.unique(_union_find(k, [list(p) for p in parts]), return_inverse=True)
     n_fit_objects = int(fit_object.max()) + 1 if k else 0
     member = np.zeros((n_clusters, k), bool)  # cluster x cylinder
     for i, clusters in enumerate(fit_clusters):
@@ -475,7 +475,10 @@ def parse_scene(
     timings["cylinders"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    fit_object, point_object, n_objects = _objects(vox, point_cluster, n_clusters, merged, cluster_groups, junctions)
+    # a fitting's parts are of one pipe size: a pipe of another size whose end lies against
+    # another's side meets it like a branch, and is not a part of it
+    parts = [(i, j) for i, j in junctions if abs(merged[i].radius_m - merged[j].radius_m) <= yc.merge_radius_m]
+    fit_object, point_object, n_objects = _objects(vox, point_cluster, n_clusters, merged, cluster_groups, parts)
     # ids: by object, then by size (the graph's insertion order: largest primitive first)
     order_fits = sorted(range(len(merged)), key=lambda i: (fit_object[i], -len(merged[i].inliers)))
     cylinders: list[Cylinder] = []

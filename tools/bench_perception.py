@@ -172,6 +172,25 @@ def _detection_truth(scene_model, L, detections):
     return out
 
 
+def _object_grouping(scene_model, L) -> tuple[int, int, int, int]:
+    """How the parsed objects group the true pipes: (objects with cylinders, those whose cylinders
+    are all one pipe's, pipes with cylinders, those whose cylinders are all in one object). A
+    cylinder is the pipe's most of whose points it holds."""
+    vo = scene_model.voxel_of_input
+    cyl_of_input = np.where(vo >= 0, scene_model.point_cylinder[np.maximum(vo, 0)], -1)
+    pipe_of: dict[int, int] = {}
+    for c in scene_model.cylinders:
+        lab = L[cyl_of_input == c.id]
+        lab = lab[lab >= 3]
+        pipe_of[c.id] = int(np.bincount(lab).argmax()) if len(lab) else -1
+    objects = [{pipe_of[c] for c in o.cylinders} for o in scene_model.objects if o.cylinders]
+    pipes: dict[int, set[int]] = {}
+    for c in scene_model.cylinders:
+        if pipe_of[c.id] >= 0:
+            pipes.setdefault(pipe_of[c.id], set()).add(c.object)
+    return len(objects), sum(len(o) == 1 for o in objects), len(pipes), sum(len(p) == 1 for p in pipes.values())
+
+
 def _by_sight(hits_in_sight: int, hits: int, in_sight: list[bool]) -> dict:
     """The T's detection rate in the scenes where each part is at least half in sight, and in the rest."""
     n_in = sum(in_sight)
@@ -211,6 +230,7 @@ def _synthetic(args, template) -> dict:
             "parse_s": [],
             "points": [],
             "by_kind": {},
+            "grouping": np.zeros(4, int),
         }
         for s in args.levels
     }
@@ -247,6 +267,7 @@ def _synthetic(args, template) -> dict:
                         st["axis_err"].append(_angle_deg(best.axis, c.axis))
                         mine["axis_err"].append(st["axis_err"][-1])
             st["false"] += sum(1 for f in sm.cylinders if f.id not in used)
+            st["grouping"] += _object_grouping(sm, L)
             det_truth = _detection_truth(sm, L, dets)
             st["t_scenes"] += 1
             T_true = scene.objects[tee_index].T_base_object
@@ -289,6 +310,11 @@ def _synthetic(args, template) -> dict:
                     "axis_error_deg": {"median": _pct(k["axis_err"], 50), "p90": _pct(k["axis_err"], 90)},
                 }
                 for kind, k in sorted(st["by_kind"].items())
+            },
+            # objects hold one pipe each (touching pipes are not one), and a pipe's parts one object
+            "objects": {
+                "of_one_pipe_rate": st["grouping"][1] / max(st["grouping"][0], 1),
+                "pipes_in_one_object_rate": st["grouping"][3] / max(st["grouping"][2], 1),
             },
             "tee_detection_rate": st["t_hits"] / max(st["t_scenes"], 1),
             "tee_detection_by_sight": _by_sight(st["t_hits_in_sight"], st["t_hits"], tee_in_sight),
