@@ -338,7 +338,8 @@ _ARC_GAP_SPACINGS = 2.0  # neighbouring voxel centroids on a surface are up to ~
 # _refit_shared: a cylinder is refitted when the points it lost to the others and won from them
 # are this share of its inliers or more, on at most this many points, starting from its fit
 _REFIT_CHANGE = 0.1
-_CANDIDATES = 3  # distinct hypotheses tried in turn, best first, before a draw counts as failed
+_CANDIDATES = 3  # distinct hypotheses tried in turn, best first, before a draw counts as failed ...
+_CANDIDATE_SUPPORT = 3.0  # ... when the first one that failed held this many times min_inliers
 _REFIT_POINTS = 1500
 _REFIT_ITERATIONS = 4
 _PARTNER_SE = 1.0  # see refit_at_junctions
@@ -898,6 +899,8 @@ def extract_cylinders(
             if found is not None:
                 break
             refused = rejected if refused is None else refused
+            if refused is None or len(refused) < _CANDIDATE_SUPPORT * min_inliers:
+                break  # clutter fails with about a cylinder's least support: its next ones do too
         if found is None:
             failures += 1
             if refused is not None:  # never draw from the same points again
