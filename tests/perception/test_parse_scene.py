@@ -95,9 +95,9 @@ def test_a_cloud_with_no_point_left_is_an_empty_scene(viewpoint):
 
 
 @pytest.mark.slow
-def test_pipes_touching_side_by_side_are_two_objects_and_a_tees_parts_one():
+def test_pipes_touching_are_two_objects_and_a_tees_parts_one():
     """Touching pipes fall into one cluster (measured: one object of both before cylinders that
-    do not meet were told apart); the parts of a T meet at its junction."""
+    do not meet were told apart); the parts of a T meet at its junction, and are of one size."""
     rng = np.random.default_rng(0)
     r = 0.02
     table = view_plane([0, 0, -1.0], 0.8, 0.3, 0.001, rng)
@@ -115,6 +115,12 @@ def test_pipes_touching_side_by_side_are_two_objects_and_a_tees_parts_one():
     branch, _ = view_cylinder([0.0, r + 0.05, 0.8 - r], [0, 1.0, 0], r, 0.1, 0.001, rng)
     sm = parse_scene(np.vstack([table, run, branch]), viewpoint=np.zeros(3))
     assert len(sm.cylinders) == 2 and len({c.object for c in sm.cylinders}) == 1
+
+    # a thinner pipe whose end lies against the pipe's side meets it like a branch, but is not a part of it
+    thin, _ = view_cylinder([0.0, r + 0.05, 0.8 - 0.012], [0, 1.0, 0], 0.012, 0.1, 0.001, rng)
+    sm = parse_scene(np.vstack([table, run, thin]), viewpoint=np.zeros(3))
+    assert sorted(round(c.radius_m, 3) for c in sm.cylinders) == [0.012, 0.02]
+    assert len({c.object for c in sm.cylinders}) == 2
 
 
 _TOPS_AS_A_PLANE = pytest.mark.xfail(
