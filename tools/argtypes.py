@@ -63,6 +63,16 @@ def ompl_planner(text: str) -> str:
     return text
 
 
+class OrderedPair(argparse.Action):
+    """An argparse ``action`` for ``nargs=2``: two numbers, the first not above the second."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if values[0] > values[1]:
+            lo, hi = self.metavar if isinstance(self.metavar, tuple) else ("LO", "HI")
+            parser.error(f"argument {option_string}: {lo} must not be above {hi}, got {values[0]:g} {values[1]:g}")
+        setattr(namespace, self.dest, values)
+
+
 def add_radius_range(parser: argparse.ArgumentParser) -> None:
     """``--radius-range LO HI``: the simulated pipes' radii in metres (None: the scene generator's)."""
     parser.add_argument(
@@ -70,6 +80,7 @@ def add_radius_range(parser: argparse.ArgumentParser) -> None:
         type=positive_number,
         nargs=2,
         default=None,
+        action=OrderedPair,
         metavar=("LO", "HI"),
         help="pipe radii of the generated scenes, m (default: the generator's 0.012-0.02; the Cyton's gripper "
         "takes up to 0.013)",

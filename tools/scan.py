@@ -26,7 +26,15 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from perception.sim.noise import NoiseConfig
 from perception.sim.scene import SceneConfig
 from perception.sim.tracker import TrackerConfig
-from tools.argtypes import add_radius_range, non_negative, non_negative_number, positive, positive_number, rng_seed
+from tools.argtypes import (
+    OrderedPair,
+    add_radius_range,
+    non_negative,
+    non_negative_number,
+    positive,
+    positive_number,
+    rng_seed,
+)
 from tools.errors import ToolError, validation_summary
 
 DEG = math.pi / 180.0
@@ -92,6 +100,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=positive_number,
         nargs=2,
         default=(0.40, 0.55),
+        action=OrderedPair,
         metavar=("MIN", "MAX"),
         help="camera-to-target distance range, m",
     )

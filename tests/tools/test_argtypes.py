@@ -32,6 +32,14 @@ from tools.errors import validation_summary
             "--planner: unknown OMPL planner 'RRTconnect'; valid planners: ",
         ),
         (["bench", "planning", "--json", "x.json", "--planner", "Foo"], "unknown OMPL planner 'Foo'"),
+        (
+            ["scan", "--sim", "--out", "rec", "--radius-range", "0.02", "0.01"],
+            "--radius-range: LO must not be above HI",
+        ),
+        (
+            ["bench", "planning", "--json", "x.json", "--radius-range", "0", "0.01"],
+            "--radius-range: must be a number in (0",
+        ),
     ],
 )
 def test_a_bad_number_is_refused_before_any_work(argv, named, capsys):
@@ -53,13 +61,11 @@ def test_calibrate_uses_the_librarys_corner_noise_unless_told():
 
 
 def test_settings_the_options_make_that_their_model_refuses_are_one_line_naming_the_field(capsys):
-    # both radii pass their option's check; the scene's model refuses their order, before any work
-    argv = ["bench", "planning", "--json", "x.json", "--radius-range", "0.05", "0.01"]
-    assert main(argv) == 1
+    # the option takes any text; the scan's model refuses it, naming the field and what is valid, before any work
+    assert main(["scan", "--sim", "--out", "rec", "--camera", "nosuch"]) == 1
     err = capsys.readouterr().err.strip()
     assert (
-        err
-        == "activepick bench: bad SceneConfig settings: radius_range_m must satisfy 0 < low <= high; got (0.05, 0.01)"
+        err == "activepick scan: bad scan settings: camera: Input should be 'xtion', 'kinect' or 'd405', got 'nosuch'"
     )
     # a field's own rule: named with the value it got
     with pytest.raises(ValidationError) as e:
