@@ -160,29 +160,31 @@ def _true_cylinders(scene, P, L, min_visible: int):
     return out
 
 
+def _input_cylinder(scene_model) -> np.ndarray:
+    """Each input point's parsed cylinder id (-1: on none)."""
+    vo = scene_model.voxel_of_input
+    return np.where(vo >= 0, scene_model.point_cylinder[np.maximum(vo, 0)], -1)
+
+
+def _true_object(L, cyl_of_input, cylinder_ids) -> int:
+    """The true object index most of the input points on these parsed cylinders are of (-1: none)."""
+    lab = L[np.isin(cyl_of_input, list(cylinder_ids))]
+    lab = lab[lab >= 3]
+    return int(np.bincount(lab).argmax()) - 3 if len(lab) else -1
+
+
 def _detection_truth(scene_model, L, detections):
     """Majority true object index of the points on each detection's matched cylinders (-1: none)."""
-    vo = scene_model.voxel_of_input
-    cyl_of_input = np.where(vo >= 0, scene_model.point_cylinder[np.maximum(vo, 0)], -1)
-    out = []
-    for d in detections:
-        lab = L[np.isin(cyl_of_input, [c for _, c in d.matches])]
-        lab = lab[lab >= 3]
-        out.append(int(np.bincount(lab).argmax()) - 3 if len(lab) else -1)
-    return out
+    cyl_of_input = _input_cylinder(scene_model)
+    return [_true_object(L, cyl_of_input, [c for _, c in d.matches]) for d in detections]
 
 
 def _object_grouping(scene_model, L) -> tuple[int, int, int, int]:
     """How the parsed objects group the true pipes: (objects with cylinders, those whose cylinders
     are all one pipe's, pipes with cylinders, those whose cylinders are all in one object). A
     cylinder is the pipe's most of whose points it holds."""
-    vo = scene_model.voxel_of_input
-    cyl_of_input = np.where(vo >= 0, scene_model.point_cylinder[np.maximum(vo, 0)], -1)
-    pipe_of: dict[int, int] = {}
-    for c in scene_model.cylinders:
-        lab = L[cyl_of_input == c.id]
-        lab = lab[lab >= 3]
-        pipe_of[c.id] = int(np.bincount(lab).argmax()) if len(lab) else -1
+    cyl_of_input = _input_cylinder(scene_model)
+    pipe_of = {c.id: _true_object(L, cyl_of_input, [c.id]) for c in scene_model.cylinders}
     objects = [{pipe_of[c] for c in o.cylinders} for o in scene_model.objects if o.cylinders]
     pipes: dict[int, set[int]] = {}
     for c in scene_model.cylinders:
