@@ -85,3 +85,8 @@ def add_radius_range(parser: argparse.ArgumentParser) -> None:
         help="pipe radii of the generated scenes, m (default: the generator's 0.012-0.02; the Cyton's gripper "
         "takes up to 0.013)",
     )
+
+
+def radius_range_setting(args: argparse.Namespace) -> dict:
+    """The ``SceneConfig`` setting ``--radius-range`` makes: none when it was not given."""
+    return {} if args.radius_range is None else {"radius_range_m": tuple(args.radius_range)}

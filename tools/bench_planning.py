@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.argtypes import add_radius_range, ompl_planner, positive
+from tools.argtypes import add_radius_range, ompl_planner, positive, radius_range_setting
 from tools.errors import ToolError
 
 
@@ -84,7 +84,7 @@ def _bin_picking(args) -> dict:
     )
     quick = cfg.model_copy(update={"fallback": False})
     recheck_res = EdgeResolution(robot, 0.005, 0.02)
-    extra = {} if args.radius_range is None else {"radius_range_m": tuple(args.radius_range)}
+    extra = radius_range_setting(args)
     # Warm-up (imports, self-collision pairs, the IK seed library): not part of any scene's time.
     warm = world_from_truth(generate_scene(SceneConfig(n_objects=3, **extra), seed=10_000 + args.seed).truth_dict())
     for tid in warm.target_ids:
@@ -300,10 +300,6 @@ def _mbm(args) -> dict:
 
 
 def run(args: argparse.Namespace) -> dict:
-    from perception.sim.scene import SceneConfig
-
-    if args.radius_range is not None:  # refused before the MBM part's minutes, not after
-        SceneConfig(radius_range_m=tuple(args.radius_range))
     given = args.problems
     if given is not None and args.part != "bin" and not ((given / "problems.json").is_file() or given.is_file()):
         # asked for by name: its absence is an error, not the skip that absent shared data is

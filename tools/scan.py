@@ -33,6 +33,7 @@ from tools.argtypes import (
     non_negative_number,
     positive,
     positive_number,
+    radius_range_setting,
     rng_seed,
 )
 from tools.errors import ToolError, validation_summary
@@ -119,7 +120,7 @@ def build_config(args: argparse.Namespace) -> ScanConfig:
             camera=args.camera,
             scene=SceneConfig(
                 n_objects=0 if args.board else args.objects,
-                **({} if args.radius_range is None else {"radius_range_m": tuple(args.radius_range)}),
+                **radius_range_setting(args),
             ),
             noise=NoiseConfig(model=args.noise, sigma_px=args.sigma_px, global_px=args.global_px),
             encoder_noise_rad=args.encoder_noise_deg * DEG,
