@@ -40,6 +40,8 @@ from tools.errors import validation_summary
             ["bench", "planning", "--json", "x.json", "--radius-range", "0", "0.01"],
             "--radius-range: must be a number in (0",
         ),
+        (["scan", "--sim", "--out", "rec", "--distance", "0.5", "0.3"], "--distance: MIN must not be above MAX"),
+        (["bench", "planning", "--json", "x.json", "--radius-range", "0.05", "0.01"], "LO must not be above HI"),
     ],
 )
 def test_a_bad_number_is_refused_before_any_work(argv, named, capsys):
