@@ -26,6 +26,7 @@ import numpy as np
 
 from perception.camera import Intrinsics
 from perception.errors import RecordingError
+from perception.poses import is_rigid
 
 FORMAT_VERSION = 1
 _DEFAULT_FRAMES = {"base": "base_link", "flange": "flange", "camera": "camera_optical", "world": "world"}
@@ -388,7 +389,6 @@ def read_recording(root: str | Path) -> Recording:
             raise RecordingError(
                 f"{path}:{n}: q must be {len(frames[0].q)} finite joint positions like the first frame's; got {d['q']}"
             )
-        rigid = T.shape == (4, 4) and np.isfinite(T).all() and np.allclose(T[3], [0, 0, 0, 1])
-        if not (rigid and np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6) and np.linalg.det(T[:3, :3]) > 0):
+        if not is_rigid(T):
             raise RecordingError(f"{path}:{n}: T_world_base must be a rigid 4 x 4 pose (a rotation and a translation)")
     return Recording(root, meta, tuple(frames))

@@ -227,15 +227,10 @@ def load_calibration(path: Path, source: str = "file") -> Calibration:
         raise ToolError(f"calibration {path}: not JSON ({e})") from e
     if not isinstance(d, dict) or "T_flange_camera" not in d:
         raise ToolError(f"calibration {path}: no 'T_flange_camera' (write one with `activepick calibrate --json`)")
+    from perception.poses import is_rigid
+
     T = _numbers(d["T_flange_camera"])
-    rigid = (
-        T.shape == (4, 4)
-        and np.all(np.isfinite(T))
-        and np.allclose(T[3], [0, 0, 0, 1])
-        and np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-6)
-        and np.linalg.det(T[:3, :3]) > 0
-    )
-    if not rigid:
+    if not is_rigid(T):
         got = d["T_flange_camera"]
         raise ToolError(f"calibration {path}: T_flange_camera must be a 4x4 rigid transform, got {got}")
     cov = d.get("cov")
