@@ -5,7 +5,8 @@ points than they ask for (:func:`parse_config_for`). And a match is a set of fit
 part of a cross left unfitted can let the cross pass for a T, which the points tell
 (:func:`goes_on_through`). The points also tell where a part is seen beyond what was fitted: a
 T's run seen past its branch on one flank only, too little for a fit of its own
-(:func:`seen_across_junctions`).
+(:func:`seen_across_junctions`), or a T's branch under another pipe, seen on too few points for
+any fit, at the poses its fitted run allows (:func:`points_on_parts`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,16 @@ import numpy as np
 
 from perception.matching import JUNCTION_REACH_RADII, interior_junction
 
-__all__ = ["facing_points", "goes_on_through", "look_alike_axes", "parse_config_for", "seen_across_junctions"]
+__all__ = [
+    "facing_points",
+    "goes_on_through",
+    "look_alike_axes",
+    "parse_config_for",
+    "points_on_parts",
+    "seen_across_junctions",
+]
+
+_POSE_POINT_BLOCK = 250_000  # points_on_parts: poses x points per block (~25 MB of float64 triples)
 
 
 def facing_points(template, voxel_m: float) -> float:
@@ -194,3 +204,43 @@ def seen_across_junctions(template, detection, scene, min_points: int, band_m: f
     half = tuple(i for i in detection.one_sided if i not in confirmed)
     completeness = detection.completeness + 0.5 * len(confirmed) / len(nodes)
     return replace(detection, completeness=float(min(completeness, 1.0)), one_sided=half)
+
+
+def points_on_parts(template, poses: np.ndarray, scene, cylinder_id: int, band_m: float = 0.003) -> np.ndarray:
+    """Points (H, nodes) on each template part's surface at each of H poses (H, 4, 4) that no fit explains.
+
+    The poses stand on one fitted cylinder (``cylinder_id``, e.g. poses from
+    :func:`planning.nbv.part_hypotheses`); a point counts for a part as in
+    :func:`seen_across_junctions`: within ``band_m`` of its posed surface, normal radial, inside its
+    extent, off every plane, in no fitted cylinder but that one and outside that one's surface.
+    The part the poses stand on so counts nearly nothing; the others count what the points
+    show of them where no fit could be made.
+    """
+    poses = np.asarray(poses, float).reshape(-1, 4, 4)
+    base = next(c for c in scene.cylinders if c.id == cylinder_id)
+    cyl_of = scene.point_cylinder
+    keep = (scene.point_plane < 0) & ((cyl_of < 0) | (cyl_of == cylinder_id))
+    pts, normals = scene.points[keep], scene.normals[keep]
+    nodes = template.graph.nodes
+    # only points the template can reach: at any pose on the fitted part, within twice its extent
+    ends = np.array([np.asarray(n.center) + s * np.asarray(n.axis) * n.length_m / 2 for n in nodes for s in (-1, 1)])
+    extent = float(np.max(np.linalg.norm(ends[:, None] - ends[None], axis=-1)))
+    keep = _off_axis(pts, base.center, base.axis, base.radius_m, band_m)
+    keep &= np.linalg.norm(pts - base.center, axis=1) <= 2 * extent
+    pts, normals = pts[keep], normals[keep]
+    out = np.zeros((len(poses), len(nodes)), np.int64)
+    cos_min = np.cos(np.radians(30.0))
+    step = max(1, _POSE_POINT_BLOCK // max(len(pts), 1))  # poses a block: (poses x points) arrays stay small
+    for k in range(0, len(poses) if len(pts) else 0, step):
+        R, t = poses[k : k + step, :3, :3], poses[k : k + step, :3, 3]
+        for j, n in enumerate(nodes):
+            centre = R @ np.asarray(n.center, float) + t  # (B, 3)
+            axis = R @ np.asarray(n.axis, float)
+            rel = pts[None] - centre[:, None]  # (B, N, 3)
+            u = np.einsum("hni,hi->hn", rel, axis)
+            radial = rel - u[..., None] * axis[:, None]
+            d = np.linalg.norm(radial, axis=-1)
+            facing = np.abs(np.einsum("ni,hni->hn", normals, radial)) > cos_min * np.maximum(d, 1e-12)
+            on = (np.abs(d - n.radius_m) < band_m) & facing & (np.abs(u) < n.length_m / 2)
+            out[k : k + step, j] = on.sum(axis=1)
+    return out

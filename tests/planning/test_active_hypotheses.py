@@ -140,3 +140,45 @@ def test_a_true_tee_seen_at_grazing_angles_is_not_taken_for_free_space(cyton):
     lifted = T.copy()
     lifted[2, 3] += 0.04  # where the cameras saw through to the floor
     assert not loop._consistent_with_free_space(SimpleNamespace(pose=lifted), cameras)
+
+
+def _strip(center, axis, side, radius_m, length_m, phis, spacing_m=0.004):
+    """Points and outward normals on a cylinder's arc ``phis`` (radians from ``side``) over its length."""
+    axis, side = np.asarray(axis, float), np.asarray(side, float)
+    other = np.cross(axis, side)
+    s, phi = np.meshgrid(np.arange(-length_m / 2, length_m / 2, spacing_m), phis)
+    normals = np.cos(phi.ravel())[:, None] * side + np.sin(phi.ravel())[:, None] * other
+    return np.asarray(center) + s.ravel()[:, None] * axis + radius_m * normals, normals
+
+
+@pytest.mark.parametrize("branch_points", ["strip", "few", "thicker pipe"])
+def test_a_tee_is_placed_by_its_fitted_run_and_the_unfitted_points_of_its_branch(cyton, branch_points):
+    """The T's run (along x) is a fitted cylinder; its branch (+y) shows only a narrow strip of
+    points no fit took (under another pipe): enough to place the T, 5 degrees and 5 mm of the
+    truth. Too few points, or points of a pipe of another radius there, place nothing."""
+    loop = _loop(cyton)
+    centre = np.array([0.3, 0.0, FLOOR_Z + R])
+    x, y, z = np.eye(3)
+    run_pts, run_n = _strip(centre, x, z, R, 0.16, np.linspace(-1.2, 1.2, 12))
+    radius = 0.02 if branch_points == "thicker pipe" else R
+    # the branch's top, from the run's surface out: 15 x 3 points (the strip), or 3 x 3
+    n_along = 0.06 if branch_points != "few" else 0.012
+    br_centre = centre + np.array([0, R + n_along / 2 + 0.002, radius - R])
+    br_pts, br_n = _strip(br_centre, y, z, radius, n_along, [-0.3, 0.0, 0.3])
+    pts, normals = np.vstack([run_pts, br_pts]), np.vstack([run_n, br_n])
+    on_run = np.r_[np.zeros(len(run_pts), int), np.full(len(br_pts), -1)]
+    run = SimpleNamespace(id=0, object=0, center=centre, axis=x, length_m=0.16, radius_m=R)
+    scene = SimpleNamespace(
+        cylinders=[run], points=pts, normals=normals, point_cylinder=on_run, point_plane=np.full(len(pts), -1)
+    )
+
+    found = loop._from_one_part(scene, review=lambda d: d, min_points=30)
+    if branch_points != "strip":
+        assert found == []
+        return
+    assert len(found) == 1 and found[0].completeness == 1.0 and found[0].matches == ((0, 0),)
+    T = np.asarray(found[0].pose)
+    # the template's run along its x, branch along its +y (``_loop``): posed onto the scene's
+    assert np.degrees(np.arccos(abs(T[:3, 0] @ x))) < 5.0
+    assert np.degrees(np.arccos(T[:3, 1] @ y)) < 5.0
+    assert np.linalg.norm(T[:3, 3] - centre) < 0.005
