@@ -222,6 +222,10 @@ class MatchConfig(_Stage):
     a template of two or more nodes: a pose needs two non-parallel primitives (one suffices
     only for a one-node template)."""
     max_per_object: int = Field(2, ge=1)
+    part_points: int = Field(40, ge=1)
+    """With no match and the cloud's viewpoint known, one fitted part places the template when each
+    other part's posed surface holds this many unfitted points (:func:`perception.target.from_one_part`;
+    half the parser's default ``min_inliers``: a part seen too little for a fit)."""
 
 
 class ParseConfig(_Stage):

@@ -6,7 +6,7 @@ part of a cross left unfitted can let the cross pass for a T, which the points t
 (:func:`goes_on_through`). The points also tell where a part is seen beyond what was fitted: a
 T's run seen past its branch on one flank only, too little for a fit of its own
 (:func:`seen_across_junctions`), or a T's branch under another pipe, seen on too few points for
-any fit, at the poses its fitted run allows (:func:`points_on_parts`).
+any fit, at the poses its fitted run allows (:func:`from_one_part`).
 """
 
 from __future__ import annotations
@@ -19,9 +19,11 @@ from perception.matching import JUNCTION_REACH_RADII, interior_junction
 
 __all__ = [
     "facing_points",
+    "from_one_part",
     "goes_on_through",
     "look_alike_axes",
     "parse_config_for",
+    "part_hypotheses",
     "points_on_parts",
     "seen_across_junctions",
 ]
@@ -210,7 +212,7 @@ def points_on_parts(template, poses: np.ndarray, scene, cylinder_id: int, band_m
     """Points (H, nodes) on each template part's surface at each of H poses (H, 4, 4) that no fit explains.
 
     The poses stand on one fitted cylinder (``cylinder_id``, e.g. poses from
-    :func:`planning.nbv.part_hypotheses`); a point counts for a part as in
+    :func:`part_hypotheses`); a point counts for a part as in
     :func:`seen_across_junctions`: within ``band_m`` of its posed surface, normal radial, inside its
     extent, off every plane, in no fitted cylinder but that one and outside that one's surface.
     The part the poses stand on so counts nearly nothing; the others count what the points
@@ -244,3 +246,99 @@ def points_on_parts(template, poses: np.ndarray, scene, cylinder_id: int, band_m
             on = (np.abs(d - n.radius_m) < band_m) & facing & (np.abs(u) < n.length_m / 2)
             out[k : k + step, j] = on.sum(axis=1)
     return out
+
+
+def from_one_part(template, scene, min_points: int, radius_tol_m: float, review, band_m: float = 0.003) -> list:
+    """Detections of the template from one fitted cylinder and the unfitted points on its other parts.
+
+    A T's branch under another pipe may show points enough to tell it is there but too few for a
+    fit: the T is then one fitted cylinder, which the matcher cannot place. A fitted cylinder of
+    one of the template's radii places the template at every pose that part allows
+    (:func:`part_hypotheses`, in 5 degree turns and 5 mm shifts); the pose whose other parts each
+    hold ``min_points`` unexplained points or more (:func:`points_on_parts`), most in all, is a
+    detection with those parts counted whole, if ``review`` (detection -> detection or None)
+    passes it: the points alone do not tell a T's hidden branch from clutter beside a pipe.
+    """
+    from perception.matching import Detection
+
+    nodes = template.graph.nodes
+    found = []
+    for c in scene.cylinders if len(nodes) > 1 else ():
+        poses = part_hypotheses(
+            template, c.center, c.axis, c.length_m, c.radius_m, radius_tol_m, angles=72, shift_step_m=0.005
+        )
+        if not len(poses):
+            continue
+        support = points_on_parts(template, poses, scene, c.id, band_m)
+        ok = np.flatnonzero((support >= min_points).sum(axis=1) >= len(nodes) - 1)
+        if not len(ok):
+            continue
+        h = ok[np.argmax(support[ok].sum(axis=1))]
+        node = int(np.argmin(support[h]))  # the part the pose stands on: its points are the fit's
+        score = 1.0 - abs(c.radius_m - nodes[node].radius_m) / radius_tol_m
+        d = review(Detection(template.name, c.object, poses[h], score, 1.0, ((node, c.id),), np.zeros((0, 4, 4))))
+        if d is not None:
+            found.append(d)
+    return found
+
+
+def _rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector ``u`` to unit vector ``v``."""
+    c = float(np.dot(u, v))
+    w = np.cross(u, v)
+    s = float(np.linalg.norm(w))
+    if s < 1e-9:
+        if c > 0:
+            return np.eye(3)
+        p = np.cross(u, [1.0, 0, 0] if abs(u[0]) < 0.9 else [0, 1.0, 0])  # half turn about any normal of u
+        p /= np.linalg.norm(p)
+        return 2 * np.outer(p, p) - np.eye(3)
+    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]]) / s
+    return np.eye(3) + s * K + (1 - c) * K @ K
+
+
+def _about(axis: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
+    """Rotations (A, 3, 3) by ``angles_rad`` about the unit ``axis`` (Rodrigues)."""
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    s, c = np.sin(angles_rad)[:, None, None], np.cos(angles_rad)[:, None, None]
+    return np.eye(3) + s * K + (1 - c) * (K @ K)
+
+
+def part_hypotheses(
+    template,
+    center_m: np.ndarray,
+    axis: np.ndarray,
+    length_m: float,
+    radius_m: float,
+    radius_tol_m: float = 0.004,
+    length_tol_m: float = 0.02,
+    angles: int = 12,
+    shift_step_m: float = 0.02,
+) -> np.ndarray:
+    """Template poses (H, 4, 4) under which one seen cylinder is a part of the template.
+
+    The seen cylinder (centre, axis, seen length, radius; base frame) may be any template node
+    of its radius (within ``radius_tol_m``) at least as long as it (within ``length_tol_m``).
+    The node's axis lies on the seen one, either way round; its centre slides along the axis as
+    far as the unseen length allows (in steps of about ``shift_step_m``); and the template turns
+    about the axis in ``angles`` even steps. Nothing about the rest of the scene is checked here.
+    """
+    c = np.asarray(center_m, float)
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    turns = _about(a, np.linspace(0, 2 * np.pi, angles, endpoint=False))
+    poses = []
+    for node in template.graph.nodes:
+        slack = node.length_m - length_m
+        if abs(node.radius_m - radius_m) > radius_tol_m or slack < -length_tol_m:
+            continue
+        n_shift = max(1, int(np.ceil(max(slack, 0.0) / shift_step_m)) + 1)
+        shifts = np.linspace(-max(slack, 0.0) / 2, max(slack, 0.0) / 2, n_shift)
+        u = np.asarray(node.axis, float) / np.linalg.norm(node.axis)
+        for sign in (1.0, -1.0):
+            R = turns @ _rotation_between(u, sign * a)  # (A, 3, 3)
+            for s in shifts:
+                T = np.tile(np.eye(4), (angles, 1, 1))
+                T[:, :3, :3] = R
+                T[:, :3, 3] = c + s * a - R @ np.asarray(node.center, float)
+                poses.append(T)
+    return np.concatenate(poses) if poses else np.zeros((0, 4, 4))

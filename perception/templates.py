@@ -39,6 +39,9 @@ _MAX_FREE_FRACTION = 0.3  # share of those that may see through (grazing rays, n
 _MAX_VIEWS = 16  # sensor positions whose rays are tested (the ones most points come from)
 _CORE_INSET_M = 0.01  # the hidden side's core: its pipe a centimetre in from the surface (pose error, noise)
 _MAX_POINTS_INSIDE = 10  # seen points in that core that disprove it (a solid pipe hides its inside)
+_PART_BAND_M = 0.003  # from_one_part: a point this near a posed part's surface (or a noise deviation) is on it
+_MAX_REST_FREE = 0.12  # ... and of the rays that decide, this share may see through the template placed so
+_MAX_REST_INSIDE = 20  # ... and this many points may lie in its parts' cores (see _unseen_parts_contradicted)
 
 
 @dataclass(frozen=True)
@@ -280,7 +283,10 @@ def detect(
     caller tells them apart, e.g. by space seen free), or unless ``viewpoint`` is given: then
     they are kept when no view saw through the hidden side and nothing stands inside it
     (:func:`_hidden_side_contradicted`).
-    Either way that part counts half in the completeness.
+    Either way that part counts half in the completeness. With ``viewpoint`` and no match at
+    all, one fitted part places the template when the other parts' posed surfaces hold enough
+    unfitted points and the views do not contradict it (:func:`perception.target.from_one_part`,
+    :func:`_unseen_parts_contradicted`): a T's branch seen too little for a fit.
 
     Args:
         one_sided: keep every one-sided match (see :func:`perception.matching.match_graph`).
@@ -323,7 +329,7 @@ def detect(
                 cache["views"] = views_of_cloud(pts, scene_model.voxel_of_input, viewpoint, max_views=_MAX_VIEWS)
             return not _hidden_side_contradicted(template, d, nodes, cache["views"], scene_model)
 
-    return match_objects(
+    found = match_objects(
         template.graph,
         graphs,
         cfg,
@@ -333,6 +339,21 @@ def detect(
         check_one_sided=check,
         review=review,
     )
+    if found or check is None:
+        return found
+    from perception.target import from_one_part, goes_on_through
+
+    def rest_seen(d: Detection) -> Detection | None:
+        if goes_on_through(template, d, scene_model) or _unseen_parts_contradicted(
+            template, d, cache["views"], scene_model
+        ):
+            return None
+        return d if review is None else review(d)
+
+    if "views" not in cache:
+        cache["views"] = views_of_cloud(pts, scene_model.voxel_of_input, viewpoint, max_views=_MAX_VIEWS)
+    band = max(_PART_BAND_M, scene_model.noise_sigma_m)
+    return from_one_part(template, scene_model, cfg.part_points, cfg.radius_tol_m, rest_seen, band)
 
 
 def _hidden_side_contradicted(template: Template, d: Detection, nodes: dict, views, scene_model: SceneModel) -> bool:
@@ -389,6 +410,41 @@ def _hidden_side_contradicted(template: Template, d: Detection, nodes: dict, vie
         if ev.decided >= _MIN_DECIDED_RAYS and ev.free_fraction > _MAX_FREE_FRACTION:
             return True
     return False
+
+
+def _unseen_parts_contradicted(template: Template, d: Detection, views, scene_model: SceneModel) -> bool:
+    """Whether the views contradict a detection placed by one fitted part (:func:`perception.target.from_one_part`).
+
+    Its other parts hold some unfitted points, but so may clutter beside a pipe, or the T turned
+    the wrong way about its fitted run. The posed template's whole surface is tested ray by ray, and
+    stricter than a one-sided part's hidden side (:func:`_hidden_side_contradicted`): at most
+    ``_MAX_REST_FREE`` of the decided rays may see through it, and at most ``_MAX_REST_INSIDE``
+    points lie in its parts' cores (inset by three noise deviations, at least a centimetre).
+    Measured at 0.19 px (``activepick bench perception`` scenes of seeds 0-2 with no match, each
+    fitted cylinder's best-supported pose): placed at the true T, 0.01-0.10 seen through, 0-18
+    points inside; anywhere else (crosses, elbows, straight pipes, the T turned) 0.11 and up, or
+    more points inside, or a cross's fourth arm beyond (:func:`perception.target.goes_on_through`).
+    """
+    from perception.visibility import cylinder_surface, ray_evidence
+
+    R, t = d.pose[:3, :3], d.pose[:3, 3]
+    voxel_m, sigma = _voxel_edge(scene_model), scene_model.noise_sigma_m
+    inset = max(_CORE_INSET_M, 3.0 * sigma)
+    surface, inside = [], 0
+    for n in template.graph.nodes:
+        a, c = R @ n.axis, R @ n.center + t
+        surface.append(cylinder_surface(c, a, n.radius_m, (-0.5 * n.length_m, 0.5 * n.length_m), 2.0 * voxel_m))
+        v = scene_model.points - c
+        along = v @ a
+        off = v - along[:, None] * a
+        core = max(n.radius_m - inset, 0.5 * n.radius_m)
+        inside += int(((np.abs(along) < 0.5 * n.length_m - inset) & (np.einsum("ij,ij->i", off, off) < core**2)).sum())
+    if inside > _MAX_REST_INSIDE:
+        return True
+    pts, normals = (np.concatenate(x) for x in zip(*surface, strict=True))
+    margin = max(_SEEN_THROUGH_MARGIN_M, 3.0 * sigma)
+    ev = ray_evidence(pts, normals, views, ray_radius_m=1.5 * voxel_m, depth_margin_m=margin)
+    return ev.decided >= _MIN_DECIDED_RAYS and ev.free_fraction > _MAX_REST_FREE
 
 
 def _junction_of(t1, t2) -> tuple[float, float] | None:

@@ -12,7 +12,7 @@ One loop drives a simulated rig and a real one: it sees the arm and the camera o
    a part fitted on one side of a junction only but seen past it in the points counts whole
    (:func:`perception.target.seen_across_junctions`); with no match at all, one fitted part and
    enough unfitted points on the others at a pose that part allows are a detection
-   (:meth:`ActivePerception._from_one_part`: a T's run, its branch under another pipe),
+   (:func:`perception.target.from_one_part`: a T's run, its branch under another pipe),
 4. stops when the best detection is complete enough, and the place where a look-alike would
    differ (a cross's fourth arm beside a T's run) has been seen or one view went to see it; or
    when the view budget is spent; else
@@ -39,9 +39,16 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from perception.target import goes_on_through, look_alike_axes, parse_config_for, seen_across_junctions
+from perception.target import (
+    from_one_part,
+    goes_on_through,
+    look_alike_axes,
+    parse_config_for,
+    part_hypotheses,
+    seen_across_junctions,
+)
 from planning.errors import PlanningError, PlanningInputError
-from planning.nbv import NBVConfig, ViewScore, ViewScorer, part_hypotheses, posed, template_surface, views_around
+from planning.nbv import NBVConfig, ViewScore, ViewScorer, posed, template_surface, views_around
 from planning.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 
 Strategy = Literal["nbv", "random", "circle"]
@@ -430,7 +437,7 @@ class ActivePerception:
 
         detections = detect(self.template, scene, match, self.cfg.seed, one_sided=True, review=review)
         if not detections:
-            detections = self._from_one_part(scene, review, min_points)
+            detections = from_one_part(self.template, scene, min_points, self.cfg.match_radius_tol_m, review)
         scene = scene.with_detections(detections, time.perf_counter() - t0)
         times["detect"] = self._timed("detect", t0)
         best = max(detections, key=lambda d: (d.completeness, d.score), default=None)
@@ -447,42 +454,6 @@ class ActivePerception:
             f"(parse {times['parse']:.2f} s, align {times['align']:.2f} s)"
         )
         return {"scene": scene, "detection": best, "fused": fused, "T_base_camera": T_base_camera, "X": X}
-
-    def _from_one_part(self, scene, review, min_points: int) -> list:
-        """Detections from one fitted part and the points on the others, for when the matcher has none.
-
-        A T's branch under another pipe may show, over the views, points enough to tell it is
-        there but too few for a fit: the T is then one fitted cylinder, which the matcher cannot
-        place. A fitted cylinder of one of the template's radii places the template at every pose
-        that part allows (:func:`planning.nbv.part_hypotheses`, in 5 degree turns and 5 mm
-        shifts); the pose whose other parts each hold ``min_points`` unexplained points or more
-        (:func:`perception.target.points_on_parts`), most in all, is a detection with those parts
-        counted whole, if it passes the matcher's review (free space, a look-alike's part).
-        """
-        from perception.matching import Detection
-        from perception.target import points_on_parts
-
-        nodes, tol = self.template.graph.nodes, self.cfg.match_radius_tol_m
-        found = []
-        for c in scene.cylinders if len(nodes) > 1 else ():
-            poses = part_hypotheses(
-                self.template, c.center, c.axis, c.length_m, c.radius_m, tol, angles=72, shift_step_m=0.005
-            )
-            if not len(poses):
-                continue
-            support = points_on_parts(self.template, poses, scene, c.id)
-            ok = np.flatnonzero((support >= min_points).sum(axis=1) >= len(nodes) - 1)
-            if not len(ok):
-                continue
-            h = ok[np.argmax(support[ok].sum(axis=1))]
-            node = int(np.argmin(support[h]))  # the part the pose stands on: its points are the fit's
-            score = 1.0 - abs(c.radius_m - nodes[node].radius_m) / tol
-            d = review(
-                Detection(self.template.name, c.object, poses[h], score, 1.0, ((node, c.id),), np.zeros((0, 4, 4)))
-            )
-            if d is not None:
-                found.append(d)
-        return found
 
     def _align(self) -> tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray]:
         """Camera poses of all views so far, the fused cloud and the hand-eye.
@@ -629,7 +600,7 @@ class ActivePerception:
         """Per seen part of the target, the template's surface at every pose that part allows.
 
         A part is a seen cylinder of one of the template's radii; its poses
-        (:func:`planning.nbv.part_hypotheses`) are kept only when their surface does not stand in
+        (:func:`perception.target.part_hypotheses`) are kept only when their surface does not stand in
         space seen free, nor outside the box. Returns, per part with poses left, the samples
         and normals (H, S, 3) each.
         """

@@ -9,8 +9,8 @@ may hide it too, so a sample counts with the chance that none does.
 
 The hypothesised object is the template placed at a detection's pose; or, when only a part
 of it has been seen (a cylinder of one of the template's radii), the template placed at every
-pose that part allows (:func:`part_hypotheses`): the part may be any of the template's nodes,
-shifted along its axis within the length still unseen and turned about it. The score is then
+pose that part allows (:func:`perception.target.part_hypotheses`): the part may be any of the
+template's nodes, shifted along its axis within the length still unseen and turned about it. The score is then
 the mean over those hypotheses (each seen part as likely as another, its poses sharing its
 weight): the expected number of unknown samples a view would reveal.
 """
@@ -90,68 +90,6 @@ def posed(points: np.ndarray, normals: np.ndarray, T: np.ndarray) -> tuple[np.nd
     p = np.einsum("...ij,sj->...si", R, points) + t[..., None, :]
     n = np.einsum("...ij,sj->...si", R, normals)
     return p, n
-
-
-def _rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking unit vector ``u`` to unit vector ``v``."""
-    c = float(np.dot(u, v))
-    w = np.cross(u, v)
-    s = float(np.linalg.norm(w))
-    if s < 1e-9:
-        if c > 0:
-            return np.eye(3)
-        p = np.cross(u, [1.0, 0, 0] if abs(u[0]) < 0.9 else [0, 1.0, 0])  # half turn about any normal of u
-        p /= np.linalg.norm(p)
-        return 2 * np.outer(p, p) - np.eye(3)
-    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]]) / s
-    return np.eye(3) + s * K + (1 - c) * K @ K
-
-
-def _about(axis: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
-    """Rotations (A, 3, 3) by ``angles_rad`` about the unit ``axis`` (Rodrigues)."""
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    s, c = np.sin(angles_rad)[:, None, None], np.cos(angles_rad)[:, None, None]
-    return np.eye(3) + s * K + (1 - c) * (K @ K)
-
-
-def part_hypotheses(
-    template,
-    center_m: np.ndarray,
-    axis: np.ndarray,
-    length_m: float,
-    radius_m: float,
-    radius_tol_m: float = 0.004,
-    length_tol_m: float = 0.02,
-    angles: int = 12,
-    shift_step_m: float = 0.02,
-) -> np.ndarray:
-    """Template poses (H, 4, 4) under which one seen cylinder is a part of the template.
-
-    The seen cylinder (centre, axis, seen length, radius; base frame) may be any template node
-    of its radius (within ``radius_tol_m``) at least as long as it (within ``length_tol_m``).
-    The node's axis lies on the seen one, either way round; its centre slides along the axis as
-    far as the unseen length allows (in steps of about ``shift_step_m``); and the template turns
-    about the axis in ``angles`` even steps. Nothing about the rest of the scene is checked here.
-    """
-    c = np.asarray(center_m, float)
-    a = np.asarray(axis, float) / np.linalg.norm(axis)
-    turns = _about(a, np.linspace(0, 2 * np.pi, angles, endpoint=False))
-    poses = []
-    for node in template.graph.nodes:
-        slack = node.length_m - length_m
-        if abs(node.radius_m - radius_m) > radius_tol_m or slack < -length_tol_m:
-            continue
-        n_shift = max(1, int(np.ceil(max(slack, 0.0) / shift_step_m)) + 1)
-        shifts = np.linspace(-max(slack, 0.0) / 2, max(slack, 0.0) / 2, n_shift)
-        u = np.asarray(node.axis, float) / np.linalg.norm(node.axis)
-        for sign in (1.0, -1.0):
-            R = turns @ _rotation_between(u, sign * a)  # (A, 3, 3)
-            for s in shifts:
-                T = np.tile(np.eye(4), (angles, 1, 1))
-                T[:, :3, :3] = R
-                T[:, :3, 3] = c + s * a - R @ np.asarray(node.center, float)
-                poses.append(T)
-    return np.concatenate(poses) if poses else np.zeros((0, 4, 4))
 
 
 @dataclass(frozen=True)

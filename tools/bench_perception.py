@@ -229,6 +229,8 @@ def _synthetic(args, template) -> dict:
             "pose_r": [],
             "t_on_wrong": 0,
             "wrong_objects": 0,
+            "t_on_cross": 0,
+            "cross_objects": 0,
             "parse_s": [],
             "points": [],
             "by_kind": {},
@@ -291,6 +293,10 @@ def _synthetic(args, template) -> dict:
             wrong = {i for i, o in enumerate(scene.objects) if o.model.kind in ("straight", "elbow")}
             st["wrong_objects"] += len(wrong)
             st["t_on_wrong"] += sum(1 for t in det_truth if t in wrong)
+            # a cross holds a T's shape: a T on it is a look-alike the points should have told apart
+            crosses = {i for i, o in enumerate(scene.objects) if o.model.kind == "cross"}
+            st["cross_objects"] += len(crosses)
+            st["t_on_cross"] += sum(1 for t in det_truth if t in crosses)
     out = {}
     for level, st in per_level.items():
         out[f"{level:g}px"] = {
@@ -327,6 +333,8 @@ def _synthetic(args, template) -> dict:
             },
             "tee_on_straight_or_elbow": st["t_on_wrong"],
             "straight_or_elbow_objects": st["wrong_objects"],
+            "tee_on_cross": st["t_on_cross"],
+            "cross_objects": st["cross_objects"],
             "parse_s_median": float(np.median(st["parse_s"])),
         }
     return out

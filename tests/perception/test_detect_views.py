@@ -154,6 +154,28 @@ def test_tee_whose_hidden_side_shows_its_end_face_is_found_the_face_is_its_own()
     assert dt < POSE_TOL_M and dr < POSE_TOL_DEG
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("pipe", ["tee", "straight"])
+def test_tee_whose_branch_shows_too_little_for_a_fit_is_placed_by_its_run_with_the_views(template, pipe):
+    # a block between the camera and the branch's outer part: what shows of the branch is too
+    # little for a cylinder of its own, so only the run is fitted; its points on the branch's place
+    # and the views place the T. A straight pipe there (no branch) is no T.
+    tee = tee_pipe(radius_m=R_M, length_m=RUN_M, branch_length_m=BRANCH_M)
+    model = tee if pipe == "tee" else straight_pipe(radius_m=R_M, length_m=RUN_M)
+    T_true = _on_floor(tee, 2.0)
+    hidden = T_true[:3, 3] + T_true[:3, 1] * (R_M + 0.7 * (BRANCH_M - R_M))
+    at = hidden + (EYE - hidden) / 3
+    sm, eye = _parse([FLOOR, _posed(model, T_true), _box(at - 0.03, at + 0.03)])
+    assert detect(template, sm) == []  # one run: the matcher cannot place a T
+    dets = detect(template, sm, viewpoint=eye)
+    if pipe == "straight":
+        assert dets == []
+        return
+    assert len(dets) == 1 and dets[0].completeness == 1.0 and len(dets[0].matches) == 1
+    dt, dr = _pose_error(dets[0], T_true)
+    assert dt < POSE_TOL_M and dr < POSE_TOL_DEG
+
+
 def test_a_viewpoint_that_fits_neither_one_sensor_nor_the_points_is_refused(template):
     from perception.errors import TemplateError
 

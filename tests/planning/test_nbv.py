@@ -1,7 +1,5 @@
 """Next best view: a view that sees the hidden part of a hypothesis scores above one that does not."""
 
-from types import SimpleNamespace
-
 import numpy as np
 import pytest
 
@@ -52,47 +50,6 @@ def test_views_around_look_at_the_target():
         d = np.array([0.3, 0.0, 0.1]) - T[:3, 3]
         np.testing.assert_allclose(T[:3, 2], d / np.linalg.norm(d), atol=1e-12)
         assert np.linalg.norm(d) == pytest.approx(0.6)
-
-
-def _tee_template():
-    """A T in its own frame as the matcher's templates are: run along x, branch along +y from the run's axis."""
-    from perception.graph import CylinderGraph, Node
-
-    run = Node(0, 0.012, 0.16, np.zeros(3), np.array([1.0, 0, 0]))
-    branch = Node(1, 0.012, 0.08, np.array([0, 0.04, 0]), np.array([0, 1.0, 0]))
-    return SimpleNamespace(name="tee", graph=CylinderGraph((run, branch), ((0, 1, 0.04),)))
-
-
-def _true_pose() -> np.ndarray:
-    T = look_at(np.array([0.3, 0.1, 0.2]), np.array([0.6, -0.2, 0.0]))  # any rigid pose
-    return T
-
-
-@pytest.mark.parametrize("seen_node", [0, 1])
-def test_a_seen_part_hypotheses_hold_the_true_pose(seen_node):
-    from planning.nbv import part_hypotheses
-
-    template, T = _tee_template(), _true_pose()
-    node = template.graph.nodes[seen_node]
-    # 60 % of the node seen, off-centre: the seen centre lies 0.2 of its length from the true one
-    axis = T[:3, :3] @ node.axis
-    seen_center = T[:3, :3] @ node.center + T[:3, 3] + 0.2 * node.length_m * axis
-    poses = part_hypotheses(template, seen_center, axis, 0.6 * node.length_m, node.radius_m, angles=12)
-    assert len(poses) >= 12
-
-    def on_axis(P, n) -> bool:
-        off = P[:3, :3] @ n.center + P[:3, 3] - seen_center
-        parallel = abs(abs(float((P[:3, :3] @ n.axis) @ axis)) - 1) < 1e-9
-        return parallel and np.linalg.norm(off - (off @ axis) * axis) < 1e-9
-
-    # every pose puts one of the template's nodes (the seen one, or another long enough) on the seen axis
-    assert all(any(on_axis(P, n) for n in template.graph.nodes) for P in poses)
-    # the nearest hypothesis places every node within 1.5 cm of the truth (30 deg turns, 2 cm shifts)
-    err = [
-        max(np.linalg.norm((P[:3, :3] - T[:3, :3]) @ n.center + P[:3, 3] - T[:3, 3]) for n in template.graph.nodes)
-        for P in poses
-    ]
-    assert min(err) < 0.015
 
 
 def test_the_score_over_hypotheses_is_their_mean_or_weighted_mean():

@@ -1,0 +1,91 @@
+"""One fitted part and the unfitted points on the rest place a template (perception.target.from_one_part)."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from perception.graph import CylinderGraph, Node
+from perception.target import from_one_part, part_hypotheses
+from perception.views import look_at
+
+FLOOR_Z = -0.2
+R = 0.012
+
+
+def _tee():
+    """A 12 mm T: run along x (16 cm), branch along +y (8 cm from the run's axis)."""
+    run = Node(0, R, 0.16, np.zeros(3), np.array([1.0, 0, 0]))
+    branch = Node(1, R, 0.08, np.array([0, 0.04, 0]), np.array([0, 1.0, 0]))
+    return SimpleNamespace(name="tee", graph=CylinderGraph((run, branch), ((0, 1, 0.04),)))
+
+
+def _strip(center, axis, side, radius_m, length_m, phis, spacing_m=0.004):
+    """Points and outward normals on a cylinder's arc ``phis`` (radians from ``side``) over its length."""
+    axis, side = np.asarray(axis, float), np.asarray(side, float)
+    other = np.cross(axis, side)
+    s, phi = np.meshgrid(np.arange(-length_m / 2, length_m / 2, spacing_m), phis)
+    normals = np.cos(phi.ravel())[:, None] * side + np.sin(phi.ravel())[:, None] * other
+    return np.asarray(center) + s.ravel()[:, None] * axis + radius_m * normals, normals
+
+
+@pytest.mark.parametrize("branch_points", ["strip", "few", "thicker pipe"])
+def test_a_tee_is_placed_by_its_fitted_run_and_the_unfitted_points_of_its_branch(branch_points):
+    """The T's run (along x) is a fitted cylinder; its branch (+y) shows only a narrow strip of
+    points no fit took (under another pipe): enough to place the T, 5 degrees and 5 mm of the
+    truth. Too few points, or points of a pipe of another radius there, place nothing."""
+    centre = np.array([0.3, 0.0, FLOOR_Z + R])
+    x, y, z = np.eye(3)
+    run_pts, run_n = _strip(centre, x, z, R, 0.16, np.linspace(-1.2, 1.2, 12))
+    radius = 0.02 if branch_points == "thicker pipe" else R
+    # the branch's top, from the run's surface out: 15 x 3 points (the strip), or 3 x 3
+    n_along = 0.06 if branch_points != "few" else 0.012
+    br_centre = centre + np.array([0, R + n_along / 2 + 0.002, radius - R])
+    br_pts, br_n = _strip(br_centre, y, z, radius, n_along, [-0.3, 0.0, 0.3])
+    pts, normals = np.vstack([run_pts, br_pts]), np.vstack([run_n, br_n])
+    on_run = np.r_[np.zeros(len(run_pts), int), np.full(len(br_pts), -1)]
+    run = SimpleNamespace(id=0, object=0, center=centre, axis=x, length_m=0.16, radius_m=R)
+    scene = SimpleNamespace(
+        cylinders=[run], points=pts, normals=normals, point_cylinder=on_run, point_plane=np.full(len(pts), -1)
+    )
+
+    found = from_one_part(_tee(), scene, 30, radius_tol_m=0.002, review=lambda d: d)
+    if branch_points != "strip":
+        assert found == []
+        return
+    assert len(found) == 1 and found[0].completeness == 1.0 and found[0].matches == ((0, 0),)
+    T = np.asarray(found[0].pose)
+    # the template's run along its x, branch along its +y (``_tee``): posed onto the scene's
+    assert np.degrees(np.arccos(abs(T[:3, 0] @ x))) < 5.0
+    assert np.degrees(np.arccos(T[:3, 1] @ y)) < 5.0
+    assert np.linalg.norm(T[:3, 3] - centre) < 0.005
+
+
+def _true_pose() -> np.ndarray:
+    T = look_at(np.array([0.3, 0.1, 0.2]), np.array([0.6, -0.2, 0.0]))  # any rigid pose
+    return T
+
+
+@pytest.mark.parametrize("seen_node", [0, 1])
+def test_a_seen_part_hypotheses_hold_the_true_pose(seen_node):
+    template, T = _tee(), _true_pose()
+    node = template.graph.nodes[seen_node]
+    # 60 % of the node seen, off-centre: the seen centre lies 0.2 of its length from the true one
+    axis = T[:3, :3] @ node.axis
+    seen_center = T[:3, :3] @ node.center + T[:3, 3] + 0.2 * node.length_m * axis
+    poses = part_hypotheses(template, seen_center, axis, 0.6 * node.length_m, node.radius_m, angles=12)
+    assert len(poses) >= 12
+
+    def on_axis(P, n) -> bool:
+        off = P[:3, :3] @ n.center + P[:3, 3] - seen_center
+        parallel = abs(abs(float((P[:3, :3] @ n.axis) @ axis)) - 1) < 1e-9
+        return parallel and np.linalg.norm(off - (off @ axis) * axis) < 1e-9
+
+    # every pose puts one of the template's nodes (the seen one, or another long enough) on the seen axis
+    assert all(any(on_axis(P, n) for n in template.graph.nodes) for P in poses)
+    # the nearest hypothesis places every node within 1.5 cm of the truth (30 deg turns, 2 cm shifts)
+    err = [
+        max(np.linalg.norm((P[:3, :3] - T[:3, :3]) @ n.center + P[:3, 3] - T[:3, 3]) for n in template.graph.nodes)
+        for P in poses
+    ]
+    assert min(err) < 0.015
