@@ -257,7 +257,8 @@ def from_one_part(template, scene, min_points: int, radius_tol_m: float, review,
     (:func:`part_hypotheses`, in 5 degree turns and 5 mm shifts); the pose whose other parts each
     hold ``min_points`` unexplained points or more (:func:`points_on_parts`), most in all, is a
     detection with those parts counted whole, if ``review`` (detection -> detection or None)
-    passes it: the points alone do not tell a T's hidden branch from clutter beside a pipe.
+    passes it: the points alone do not tell a T's hidden branch from clutter beside a pipe. A
+    point is on a part within ``band_m`` of its surface, or one noise deviation of the scene's.
     """
     from perception.matching import Detection
 
@@ -269,7 +270,7 @@ def from_one_part(template, scene, min_points: int, radius_tol_m: float, review,
         )
         if not len(poses):
             continue
-        support = points_on_parts(template, poses, scene, c.id, band_m)
+        support = points_on_parts(template, poses, scene, c.id, max(band_m, scene.noise_sigma_m))
         ok = np.flatnonzero((support >= min_points).sum(axis=1) >= len(nodes) - 1)
         if not len(ok):
             continue

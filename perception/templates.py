@@ -39,8 +39,7 @@ _MAX_FREE_FRACTION = 0.3  # share of those that may see through (grazing rays, n
 _MAX_VIEWS = 16  # sensor positions whose rays are tested (the ones most points come from)
 _CORE_INSET_M = 0.01  # the hidden side's core: its pipe a centimetre in from the surface (pose error, noise)
 _MAX_POINTS_INSIDE = 10  # seen points in that core that disprove it (a solid pipe hides its inside)
-_PART_BAND_M = 0.003  # from_one_part: a point this near a posed part's surface (or a noise deviation) is on it
-_MAX_REST_FREE = 0.12  # ... and of the rays that decide, this share may see through the template placed so
+_MAX_REST_FREE = 0.12  # a template placed by one part: of the rays that decide, this share may see through it
 _MAX_REST_INSIDE = 20  # ... and this many points may lie in its parts' cores (see _unseen_parts_contradicted)
 
 
@@ -352,8 +351,7 @@ def detect(
 
     if "views" not in cache:
         cache["views"] = views_of_cloud(pts, scene_model.voxel_of_input, viewpoint, max_views=_MAX_VIEWS)
-    band = max(_PART_BAND_M, scene_model.noise_sigma_m)
-    return from_one_part(template, scene_model, cfg.part_points, cfg.radius_tol_m, rest_seen, band)
+    return from_one_part(template, scene_model, cfg.part_points, cfg.radius_tol_m, rest_seen)
 
 
 def _hidden_side_contradicted(template: Template, d: Detection, nodes: dict, views, scene_model: SceneModel) -> bool:

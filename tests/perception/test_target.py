@@ -46,7 +46,12 @@ def test_a_tee_is_placed_by_its_fitted_run_and_the_unfitted_points_of_its_branch
     on_run = np.r_[np.zeros(len(run_pts), int), np.full(len(br_pts), -1)]
     run = SimpleNamespace(id=0, object=0, center=centre, axis=x, length_m=0.16, radius_m=R)
     scene = SimpleNamespace(
-        cylinders=[run], points=pts, normals=normals, point_cylinder=on_run, point_plane=np.full(len(pts), -1)
+        cylinders=[run],
+        points=pts,
+        normals=normals,
+        point_cylinder=on_run,
+        point_plane=np.full(len(pts), -1),
+        noise_sigma_m=0.001,
     )
 
     found = from_one_part(_tee(), scene, 30, radius_tol_m=0.002, review=lambda d: d)
