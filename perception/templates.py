@@ -418,10 +418,12 @@ def _unseen_parts_contradicted(template: Template, d: Detection, views, scene_mo
     stricter than a one-sided part's hidden side (:func:`_hidden_side_contradicted`): at most
     ``_MAX_REST_FREE`` of the decided rays may see through it, and at most ``_MAX_REST_INSIDE``
     points lie in its parts' cores (inset by three noise deviations, at least a centimetre).
-    Measured at 0.19 px (``activepick bench perception`` scenes of seeds 0-2 with no match, each
-    fitted cylinder's best-supported pose): placed at the true T, 0.01-0.10 seen through, 0-18
-    points inside; anywhere else (crosses, elbows, straight pipes, the T turned) 0.11 and up, or
-    more points inside, or a cross's fourth arm beyond (:func:`perception.target.goes_on_through`).
+    Chosen on the best-supported pose of every fitted cylinder in the ``activepick bench
+    perception`` scenes of seeds 0-2 at 0.19 px: at the true T, 0.01-0.10 seen through and 0-18
+    points inside; on crosses, elbows and straight pipes, a cross's fourth arm beyond
+    (:func:`perception.target.goes_on_through`), or 0.11 and more seen through, or more points
+    inside. The T turned the wrong way about its fitted run passes too (4 of 60 scenes, all where
+    the matcher had found it): the pose is then wrong, not the object.
     """
     from perception.visibility import cylinder_surface, ray_evidence
 
