@@ -147,10 +147,9 @@ def template_from_model(
     graph = build_graph([Node(i, c.radius_m, c.length_m, c.center, c.axis) for i, c in enumerate(cyl)])
     template = _complete(Template(name, graph), model)
     if cache_path is not None:
-        cache_path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = cache_path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(template.to_dict()))
-        tmp.replace(cache_path)
+        from perception.files import write_text_atomic
+
+        write_text_atomic(cache_path, json.dumps(template.to_dict()))
     return template
 
 

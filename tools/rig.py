@@ -291,9 +291,8 @@ def rig_calibration(
     res = calibrate_on_board(rig, recording_dir, views=views, seed=seed, progress=progress)
     summary = {"recording": str(recording_dir), **res.to_dict()}
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(summary, indent=2) + "\n")
-        tmp.replace(path)
+        from perception.files import write_text_atomic
+
+        write_text_atomic(path, json.dumps(summary, indent=2) + "\n")
     rest = {k: v for k, v in summary.items() if k not in ("T_flange_camera", "cov")}
     return Calibration(res.T_flange_camera, res.cov, "board", path, rest, res.joint_offsets)
