@@ -10,9 +10,9 @@ may hide it too, so a sample counts with the chance that none does.
 The hypothesised object is the template placed at a detection's pose; or, when only a part
 of it has been seen (a cylinder of one of the template's radii), the template placed at every
 pose that part allows (:func:`perception.target.part_hypotheses`): the part may be any of the
-template's nodes, shifted along its axis within the length still unseen and turned about it. The score is then
-the mean over those hypotheses (each seen part as likely as another, its poses sharing its
-weight): the expected number of unknown samples a view would reveal.
+template's nodes, shifted along its axis within the length still unseen and turned about it.
+The score is then the mean over those hypotheses (each seen part as likely as another, its
+poses sharing its weight): the expected number of unknown samples a view would reveal.
 """
 
 from __future__ import annotations

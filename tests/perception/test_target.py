@@ -1,4 +1,4 @@
-"""One fitted part and the unfitted points on the rest place a template (perception.target.from_one_part)."""
+"""A template placed by one seen cylinder: the part hypotheses, and the unfitted points on the rest."""
 
 from types import SimpleNamespace
 
@@ -32,7 +32,7 @@ def _strip(center, axis, side, radius_m, length_m, phis, spacing_m=0.004):
 @pytest.mark.parametrize("branch_points", ["strip", "few", "thicker pipe"])
 def test_a_tee_is_placed_by_its_fitted_run_and_the_unfitted_points_of_its_branch(branch_points):
     """The T's run (along x) is a fitted cylinder; its branch (+y) shows only a narrow strip of
-    points no fit took (under another pipe): enough to place the T, 5 degrees and 5 mm of the
+    points no fit took (under another pipe): enough to place the T within 5 degrees and 5 mm of the
     truth. Too few points, or points of a pipe of another radius there, place nothing."""
     centre = np.array([0.3, 0.0, FLOOR_Z + R])
     x, y, z = np.eye(3)
