@@ -421,7 +421,7 @@ def _unseen_parts_contradicted(template: Template, d: Detection, views, scene_mo
     perception`` scenes of seeds 0-2 at 0.19 px: at the true T, 0.01-0.10 seen through and 0-18
     points inside; on crosses, elbows and straight pipes, a cross's fourth arm beyond
     (:func:`perception.target.goes_on_through`), or 0.11 and more seen through, or more points
-    inside. The T turned the wrong way about its fitted run passes too (4 of 60 scenes, all where
+    inside. The T turned the wrong way about its fitted run passes too (4 of 70 scenes, all where
     the matcher had found it): the pose is then wrong, not the object.
     """
     from perception.visibility import cylinder_surface, ray_evidence
