@@ -127,12 +127,14 @@ def look_alike_axes(template, pose: np.ndarray, spacing_m: float) -> np.ndarray:
 
 def _on_surface(pts, normals, centre, axis, radius_m, band_m) -> tuple[np.ndarray, np.ndarray]:
     """Which points lie on a cylinder's surface (within ``band_m``, normals radial within 30
-    degrees), whatever its extent, and each point's offset along its axis."""
-    rel = pts - centre
-    u = rel @ axis
-    radial = rel - u[:, None] * axis
-    d = np.linalg.norm(radial, axis=1)
-    facing = np.abs(np.einsum("ij,ij->i", normals, radial)) > np.cos(np.radians(30.0)) * np.maximum(d, 1e-12)
+    degrees), whatever its extent, and each point's offset along its axis: (N,) each, or (B, N)
+    for B cylinders of one radius (``centre`` and ``axis`` (B, 3))."""
+    centre, axis = np.asarray(centre, float), np.asarray(axis, float)
+    rel = pts - centre[..., None, :]
+    u = np.einsum("...ni,...i->...n", rel, axis)
+    radial = rel - u[..., None] * axis[..., None, :]
+    d = np.linalg.norm(radial, axis=-1)
+    facing = np.abs(np.einsum("ni,...ni->...n", normals, radial)) > np.cos(np.radians(30.0)) * np.maximum(d, 1e-12)
     return (np.abs(d - radius_m) < band_m) & facing, u
 
 
@@ -231,20 +233,12 @@ def points_on_parts(template, poses: np.ndarray, scene, cylinder_id: int, band_m
     keep &= np.linalg.norm(pts - base.center, axis=1) <= 2 * extent
     pts, normals = pts[keep], normals[keep]
     out = np.zeros((len(poses), len(nodes)), np.int64)
-    cos_min = np.cos(np.radians(30.0))
     step = max(1, _POSE_POINT_BLOCK // max(len(pts), 1))  # poses a block: (poses x points) arrays stay small
     for k in range(0, len(poses) if len(pts) else 0, step):
         R, t = poses[k : k + step, :3, :3], poses[k : k + step, :3, 3]
         for j, n in enumerate(nodes):
-            centre = R @ np.asarray(n.center, float) + t  # (B, 3)
-            axis = R @ np.asarray(n.axis, float)
-            rel = pts[None] - centre[:, None]  # (B, N, 3)
-            u = np.einsum("hni,hi->hn", rel, axis)
-            radial = rel - u[..., None] * axis[:, None]
-            d = np.linalg.norm(radial, axis=-1)
-            facing = np.abs(np.einsum("ni,hni->hn", normals, radial)) > cos_min * np.maximum(d, 1e-12)
-            on = (np.abs(d - n.radius_m) < band_m) & facing & (np.abs(u) < n.length_m / 2)
-            out[k : k + step, j] = on.sum(axis=1)
+            on, u = _on_surface(pts, normals, R @ np.asarray(n.center, float) + t, R @ n.axis, n.radius_m, band_m)
+            out[k : k + step, j] = (on & (np.abs(u) < n.length_m / 2)).sum(axis=1)
     return out
 
 
@@ -263,8 +257,10 @@ def from_one_part(template, scene, min_points: int, radius_tol_m: float, review,
     from perception.matching import Detection
 
     nodes = template.graph.nodes
+    if len(nodes) < 2:
+        return []  # a one-part template is the matcher's: one cylinder places it
     found = []
-    for c in scene.cylinders if len(nodes) > 1 else ():
+    for c in scene.cylinders:
         poses = part_hypotheses(
             template, c.center, c.axis, c.length_m, c.radius_m, radius_tol_m, angles=72, shift_step_m=0.005
         )

@@ -317,15 +317,18 @@ def detect(
         graphs.append((obj.id, CylinderGraph(tuple(nodes), obj.graph.edges)))
     check = None
     if viewpoint is not None and not one_sided:
+        from functools import cache
+
         from perception.visibility import views_of_cloud
 
-        cache: dict = {}
+        @cache
+        def views():  # only scenes with a one-sided match, or none, pay for the views
+            return views_of_cloud(pts, scene_model.voxel_of_input, viewpoint, max_views=_MAX_VIEWS)
+
         nodes = {n.cylinder_id: n for _, g in graphs for n in g.nodes}
 
         def check(d: Detection) -> bool:
-            if "views" not in cache:  # only scenes with a one-sided match pay for the views
-                cache["views"] = views_of_cloud(pts, scene_model.voxel_of_input, viewpoint, max_views=_MAX_VIEWS)
-            return not _hidden_side_contradicted(template, d, nodes, cache["views"], scene_model)
+            return not _hidden_side_contradicted(template, d, nodes, views(), scene_model)
 
     found = match_objects(
         template.graph,
@@ -342,14 +345,10 @@ def detect(
     from perception.target import from_one_part, goes_on_through
 
     def rest_seen(d: Detection) -> Detection | None:
-        if goes_on_through(template, d, scene_model) or _unseen_parts_contradicted(
-            template, d, cache["views"], scene_model
-        ):
+        if goes_on_through(template, d, scene_model) or _unseen_parts_contradicted(template, d, views(), scene_model):
             return None
         return d if review is None else review(d)
 
-    if "views" not in cache:
-        cache["views"] = views_of_cloud(pts, scene_model.voxel_of_input, viewpoint, max_views=_MAX_VIEWS)
     return from_one_part(template, scene_model, cfg.part_points, cfg.radius_tol_m, rest_seen)
 
 
@@ -362,7 +361,7 @@ def _hidden_side_contradicted(template: Template, d: Detection, nodes: dict, vie
     (:func:`perception.visibility.ray_evidence`), or occupied by whatever stands there (points of
     the floor or of another object inside the would-be pipe's core).
     """
-    from perception.visibility import cylinder_surface, ray_evidence
+    from perception.visibility import cylinder_surface
 
     R, t = d.pose[:3, :3], d.pose[:3, 3]
     voxel_m = _voxel_edge(scene_model)
@@ -388,25 +387,35 @@ def _hidden_side_contradicted(template: Template, d: Detection, nodes: dict, vie
             continue
         # points inside the pipe's core: a centimetre in from its surface, end faces included (a
         # seen end face is the object's own), where no view can see
-        v = scene_model.points - c
-        along = v @ a
-        core = max(tn.radius_m - _CORE_INSET_M, 0.5 * tn.radius_m)
         end = 0.5 * tn.length_m - _CORE_INSET_M
-        inside = (along > max(span[0], -end)) & (along < min(span[1], end))
-        off = v[inside] - along[inside, None] * a
-        if int((np.einsum("ij,ij->i", off, off) < core * core).sum()) > _MAX_POINTS_INSIDE:
+        inside = _core_points(scene_model, c, a, tn.radius_m, (max(span[0], -end), min(span[1], end)), _CORE_INSET_M)
+        if inside > _MAX_POINTS_INSIDE:
             return True
         pts, normals = cylinder_surface(c, a, tn.radius_m, span, spacing_m=2.0 * voxel_m)
-        ev = ray_evidence(
-            pts,
-            normals,
-            views,
-            ray_radius_m=1.5 * voxel_m,
-            depth_margin_m=max(_SEEN_THROUGH_MARGIN_M, 3.0 * scene_model.noise_sigma_m),
-        )
-        if ev.decided >= _MIN_DECIDED_RAYS and ev.free_fraction > _MAX_FREE_FRACTION:
+        if _seen_through(pts, normals, views, scene_model) > _MAX_FREE_FRACTION:
             return True
     return False
+
+
+def _core_points(scene_model: SceneModel, c, a, radius_m: float, span: tuple[float, float], inset_m: float) -> int:
+    """Scene points inside a posed part's core: ``inset_m`` in from its surface (at most half its
+    radius), strictly between offsets ``span`` along its axis ``a`` from ``c``."""
+    v = scene_model.points - c
+    along = v @ a
+    inside = (along > span[0]) & (along < span[1])
+    off = v[inside] - along[inside, None] * a
+    core = max(radius_m - inset_m, 0.5 * radius_m)
+    return int((np.einsum("ij,ij->i", off, off) < core * core).sum())
+
+
+def _seen_through(pts, normals, views, scene_model: SceneModel) -> float:
+    """Share of the decided rays that see through surface ``pts`` (0 when fewer than _MIN_DECIDED_RAYS decide)."""
+    from perception.visibility import ray_evidence
+
+    voxel_m = _voxel_edge(scene_model)
+    margin = max(_SEEN_THROUGH_MARGIN_M, 3.0 * scene_model.noise_sigma_m)
+    ev = ray_evidence(pts, normals, views, ray_radius_m=1.5 * voxel_m, depth_margin_m=margin)
+    return ev.free_fraction if ev.decided >= _MIN_DECIDED_RAYS else 0.0
 
 
 def _unseen_parts_contradicted(template: Template, d: Detection, views, scene_model: SceneModel) -> bool:
@@ -424,26 +433,21 @@ def _unseen_parts_contradicted(template: Template, d: Detection, views, scene_mo
     inside. The T turned the wrong way about its fitted run passes too (4 of 70 scenes, all where
     the matcher had found it): the pose is then wrong, not the object.
     """
-    from perception.visibility import cylinder_surface, ray_evidence
+    from perception.visibility import cylinder_surface
 
     R, t = d.pose[:3, :3], d.pose[:3, 3]
-    voxel_m, sigma = _voxel_edge(scene_model), scene_model.noise_sigma_m
-    inset = max(_CORE_INSET_M, 3.0 * sigma)
+    voxel_m = _voxel_edge(scene_model)
+    inset = max(_CORE_INSET_M, 3.0 * scene_model.noise_sigma_m)
     surface, inside = [], 0
     for n in template.graph.nodes:
         a, c = R @ n.axis, R @ n.center + t
         surface.append(cylinder_surface(c, a, n.radius_m, (-0.5 * n.length_m, 0.5 * n.length_m), 2.0 * voxel_m))
-        v = scene_model.points - c
-        along = v @ a
-        off = v - along[:, None] * a
-        core = max(n.radius_m - inset, 0.5 * n.radius_m)
-        inside += int(((np.abs(along) < 0.5 * n.length_m - inset) & (np.einsum("ij,ij->i", off, off) < core**2)).sum())
+        end = 0.5 * n.length_m - inset
+        inside += _core_points(scene_model, c, a, n.radius_m, (-end, end), inset)
     if inside > _MAX_REST_INSIDE:
         return True
     pts, normals = (np.concatenate(x) for x in zip(*surface, strict=True))
-    margin = max(_SEEN_THROUGH_MARGIN_M, 3.0 * sigma)
-    ev = ray_evidence(pts, normals, views, ray_radius_m=1.5 * voxel_m, depth_margin_m=margin)
-    return ev.decided >= _MIN_DECIDED_RAYS and ev.free_fraction > _MAX_REST_FREE
+    return _seen_through(pts, normals, views, scene_model) > _MAX_REST_FREE
 
 
 def _junction_of(t1, t2) -> tuple[float, float] | None:
