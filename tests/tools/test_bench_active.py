@@ -33,3 +33,40 @@ def test_runs_that_never_complete_count_as_the_budget_plus_one_and_scenes_are_sp
     assert (easy["scenes"], hard["scenes"]) == (2, 2)
     assert easy["found_within_4_views"] == pytest.approx(1 / 2) and hard["found_within_4_views"] == 0.0
     assert hard["views_needed_mean"] == pytest.approx((7 + 5) / 2)
+
+
+def test_the_oracle_scores_a_view_by_how_much_more_of_the_target_it_shows():
+    """The bench's oracle (the simulator's truth): a view that shows a pipe hidden behind the
+    near wall scores its whole rise in sight (~1), the hiding view again scores ~0."""
+    import math
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from perception.camera import Intrinsics
+    from perception.sim.occlusion import VisibilityConfig
+    from perception.sim.pipes import straight_pipe
+    from perception.sim.render import DepthRenderer
+    from perception.sim.scene import PlacedObject, Scene, SceneConfig, generate_scene
+    from perception.views import look_at
+    from tools.bench_active import _Truth, _TruthScorer
+
+    k, cfg = Intrinsics.preset("xtion"), SceneConfig()
+    empty = generate_scene(cfg.model_copy(update={"n_objects": 0}))
+    T_box_pipe = np.eye(4)
+    T_box_pipe[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]  # along the box's y, 4 cm from its near wall
+    T_box_pipe[:3, 3] = [-cfg.box_inner_m[0] / 2 + 0.04, 0.0, 0.0155]
+    T = empty.T_base_box @ T_box_pipe
+    scene = Scene(cfg, None, empty.T_base_table, empty.T_base_box, (PlacedObject(straight_pipe(0.015, 0.2), T),))
+    c, el = T[:3, 3], math.radians(15)
+    low = look_at(c + 0.5 * np.array([-math.cos(el), 0.0, math.sin(el)]), c)  # the wall hides the pipe
+    above = look_at(c + np.array([0.0, 0.0, 0.5]), c, up=(1.0, 0.0, 0.0))
+    truth = _Truth(SimpleNamespace(intrinsics=k), scene, 0)
+    truth.visible_per_part = [[0.0]]  # the views so far: the pipe never in sight
+    vc = VisibilityConfig()
+    scorer = _TruthScorer(truth, DepthRenderer(scene.meshes(), k, vc.baseline_m, vc.min_range_m, vc.max_range_m))
+    assert scorer.score(low).hypothesis_unknown_seen < 0.01
+    seen = scorer.score(above).hypothesis_unknown_seen
+    assert seen > 0.95
+    truth.visible_per_part.append([seen])  # once seen from above, looking there again gains nothing
+    assert _TruthScorer(truth, scorer.renderer).score(above).hypothesis_unknown_seen == 0.0
