@@ -55,11 +55,19 @@ def opencv_hand_eye(
             (``calibrateRobotWorldHandEye``).
 
     Returns:
-        (4, 4) ``T_flange_camera``. NaN entries when OpenCV fails silently (degenerate motions).
+        (4, 4) ``T_flange_camera``; all NaN when OpenCV fails, silently (degenerate motions) or
+        with an error (Li's method on ten near noise-free views: "Rotation normalization issue").
     """
     import cv2
 
     A, Bm = _check(T_base_flange, T_camera_board)
+    try:
+        return _opencv(cv2, A, Bm, method)
+    except cv2.error:
+        return np.full((4, 4), np.nan)
+
+
+def _opencv(cv2, A: np.ndarray, Bm: np.ndarray, method: str) -> np.ndarray:
     if method in HAND_EYE_METHODS:
         flag = getattr(cv2, f"CALIB_HAND_EYE_{method.upper()}")
         Rg, tg = _split(A)

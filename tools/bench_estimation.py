@@ -448,29 +448,16 @@ def _scatter(T: np.ndarray) -> dict:
 
 
 def visp() -> dict:
-    from estimation.baselines import opencv_all
     from estimation.config import CalibrationConfig, GraphConfig, NoiseConfig
-    from estimation.graph import pnp
-    from estimation.handeye import BoardObservations, solve_hand_eye
     from estimation.poses import pose_error
-    from perception.board import Checkerboard, find_corners
+    from tools.calibrate import calibrate_posed_images
     from tools.handeye_datasets import read_visp
 
     v = read_visp()
-    cols, rows = v.inner_corners
-    cb = Checkerboard(rows=rows + 1, cols=cols + 1, square_m=v.square_m)
-    pts = cb.object_points()
-    corners = [find_corners(im, cb) for im in v.images]
-    seen = [i for i, c in enumerate(corners) if c is not None]
-    T_bf = v.T_base_flange[seen]
-    uv = tuple(corners[i] for i in seen)
-    T_cb = np.array([pnp(pts, c, v.intrinsics) for c in uv])
-    cv = opencv_all(T_bf, T_cb)
-    consensus = _mean_pose(np.array(list(cv.values())))
     # the Franka's absolute pose accuracy, assumed: 1 mm and 0.1 deg (no joint data in the set)
-    cov = np.array([np.diag(np.r_[[(0.1 * DEG) ** 2] * 3, [0.001**2] * 3])] * len(seen))
     cfg = CalibrationConfig(graph=GraphConfig(noise=NoiseConfig(corner_sigma_px=0.3)))
-    res = solve_hand_eye(T_bf, cov, cv["park"], board=BoardObservations(pts, v.intrinsics, uv), config=cfg)
+    res, cv, seen = calibrate_posed_images(v, 0.001, 0.1 * DEG, cfg)
+    consensus = _mean_pose(np.array([X for X in cv.values() if np.isfinite(X).all()]))  # of those that ran
     e = pose_error(res.T_flange_camera, consensus)
     return {
         "views_detected": f"{len(seen)}/{len(v.images)}",
@@ -483,7 +470,7 @@ def visp() -> dict:
             m: (1e3 * pose_error(res.T_flange_camera, X)[0], float(np.degrees(pose_error(res.T_flange_camera, X)[1])))
             for m, X in cv.items()
         },
-        "consensus": "chordal mean rotation and median translation of the 7 OpenCV methods",
+        "consensus": "chordal mean rotation and median translation of the OpenCV methods that ran (of 7)",
         "assumed_pose_sigma": "1 mm, 0.1 deg (Franka absolute accuracy); corners 0.3 px",
         "targets": {
             "consensus_within_2mm": 1e3 * e[0] <= 2.0,
