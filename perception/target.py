@@ -28,7 +28,7 @@ __all__ = [
     "seen_across_junctions",
 ]
 
-_POSE_POINT_BLOCK = 250_000  # points_on_parts: poses x points per block (~25 MB of float64 triples)
+_PAIR_BLOCK = 500_000  # points_on_parts: (pose, point) pairs a block (~12 MB a float64 triple)
 
 
 def facing_points(template, voxel_m: float) -> float:
@@ -128,13 +128,14 @@ def look_alike_axes(template, pose: np.ndarray, spacing_m: float) -> np.ndarray:
 def _on_surface(pts, normals, centre, axis, radius_m, band_m) -> tuple[np.ndarray, np.ndarray]:
     """Which points lie on a cylinder's surface (within ``band_m``, normals radial within 30
     degrees), whatever its extent, and each point's offset along its axis: (N,) each, or (B, N)
-    for B cylinders of one radius (``centre`` and ``axis`` (B, 3))."""
+    for B cylinders of one radius (``centre`` and ``axis`` (B, 3)); points and normals (B, N, 3)
+    give each cylinder points of its own."""
     centre, axis = np.asarray(centre, float), np.asarray(axis, float)
     rel = pts - centre[..., None, :]
     u = np.einsum("...ni,...i->...n", rel, axis)
     radial = rel - u[..., None] * axis[..., None, :]
     d = np.linalg.norm(radial, axis=-1)
-    facing = np.abs(np.einsum("ni,...ni->...n", normals, radial)) > np.cos(np.radians(30.0)) * np.maximum(d, 1e-12)
+    facing = np.abs(np.einsum("...ni,...ni->...n", normals, radial)) > np.cos(np.radians(30.0)) * np.maximum(d, 1e-12)
     return (np.abs(d - radius_m) < band_m) & facing, u
 
 
@@ -233,12 +234,28 @@ def points_on_parts(template, poses: np.ndarray, scene, cylinder_id: int, band_m
     keep &= np.linalg.norm(pts - base.center, axis=1) <= 2 * extent
     pts, normals = pts[keep], normals[keep]
     out = np.zeros((len(poses), len(nodes)), np.int64)
-    step = max(1, _POSE_POINT_BLOCK // max(len(pts), 1))  # poses a block: (poses x points) arrays stay small
-    for k in range(0, len(poses) if len(pts) else 0, step):
-        R, t = poses[k : k + step, :3, :3], poses[k : k + step, :3, 3]
-        for j, n in enumerate(nodes):
-            on, u = _on_surface(pts, normals, R @ np.asarray(n.center, float) + t, R @ n.axis, n.radius_m, band_m)
-            out[k : k + step, j] = (on & (np.abs(u) < n.length_m / 2)).sum(axis=1)
+    if not len(pts):
+        return out
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(pts)
+    R, t = poses[:, :3, :3], poses[:, :3, 3]
+    for j, n in enumerate(nodes):
+        centres, axes = R @ np.asarray(n.center, float) + t, R @ np.asarray(n.axis, float)
+        # a point on a posed part lies within reach of the centre of its slice of the part: slices
+        # about as long as the part is wide keep the (pose, point) pairs to look at few
+        slices = max(1, int(np.ceil(n.length_m / (2 * (n.radius_m + band_m)))))
+        length = n.length_m / slices
+        along = (np.arange(slices) + 0.5) * length - n.length_m / 2
+        slice_centres = (centres[:, None] + along[:, None] * axes[:, None]).reshape(-1, 3)
+        reach = 1.001 * np.hypot(length / 2, n.radius_m + band_m)  # a point where two slices meet: in both
+        pairs = cKDTree(slice_centres).sparse_distance_matrix(tree, reach, output_type="ndarray")
+        for b in range(0, len(pairs), _PAIR_BLOCK):  # a block at a time: the arrays stay small
+            (k, m), i = np.divmod(pairs["i"][b : b + _PAIR_BLOCK], slices), pairs["j"][b : b + _PAIR_BLOCK]
+            on, u = _on_surface(pts[i, None], normals[i, None], centres[k], axes[k], n.radius_m, band_m)
+            on, u = on[:, 0] & (np.abs(u[:, 0]) < n.length_m / 2), u[:, 0]
+            own = np.clip((u + n.length_m / 2) // length, 0, slices - 1) == m  # counted in its own slice only
+            out[:, j] += np.bincount(k[on & own], minlength=len(poses))
     return out
 
 

@@ -94,3 +94,39 @@ def test_a_seen_part_hypotheses_hold_the_true_pose(seen_node):
         for P in poses
     ]
     assert min(err) < 0.015
+
+
+def test_points_on_parts_counts_what_a_pose_by_pose_count_over_every_point_counts():
+    """The count looks only at the points near each slice of each posed part (a KD-tree), so it
+    must agree to the point with the plain count over every point at every pose: 3000 points
+    near a fitted run, on and off the T's surfaces and across the slices' borders, 500 poses or more."""
+    from perception.target import _off_axis, _on_surface, points_on_parts
+
+    rng = np.random.default_rng(3)
+    tee, centre = _tee(), np.array([0.3, 0.0, FLOOR_Z + R])
+    x, y, z = np.eye(3)
+    strips = [_strip(centre + np.array([0, 0.05, 0]), y, z, R, 0.1, np.linspace(-2, 2, 20), spacing_m=0.002)]
+    strips.append(_strip(centre, x, z, R + 0.003, 0.2, np.linspace(-2, 2, 10), spacing_m=0.002))
+    pts = np.vstack([p for p, _ in strips] + [centre + rng.uniform(-0.1, 0.1, (1000, 3))])
+    normals = np.vstack([n for _, n in strips] + [rng.normal(size=(1000, 3))])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    pts += rng.normal(0, 0.002, pts.shape)
+    run = SimpleNamespace(id=0, object=0, center=centre, axis=x, length_m=0.16, radius_m=R)
+    cyl = np.where(rng.random(len(pts)) < 0.2, 0, np.where(rng.random(len(pts)) < 0.1, 1, -1))
+    scene = SimpleNamespace(
+        cylinders=[run], points=pts, normals=normals, point_cylinder=cyl, point_plane=np.full(len(pts), -1)
+    )
+    poses = part_hypotheses(tee, centre, x, 0.06, R, 0.002, angles=72, shift_step_m=0.005)  # 6 cm of it seen
+    assert len(poses) >= 500
+    band = 0.003
+    got = points_on_parts(tee, poses, scene, 0, band)
+
+    keep = (cyl < 0) | (cyl == 0)
+    keep &= _off_axis(pts, centre, x, R, band) & (np.linalg.norm(pts - centre, axis=1) <= 2 * 0.16)
+    want = np.zeros_like(got)
+    for h, T in enumerate(poses):
+        for j, n in enumerate(tee.graph.nodes):
+            on, u = _on_surface(pts[keep], normals[keep], T[:3, :3] @ n.center + T[:3, 3], T[:3, :3] @ n.axis, R, band)
+            want[h, j] = np.count_nonzero(on & (np.abs(u) < n.length_m / 2))
+    assert want.max() > 50  # the poses on the strips see many points
+    np.testing.assert_array_equal(got, want)
