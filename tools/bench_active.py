@@ -193,6 +193,8 @@ def _run_one(robot, seed: int, strategy: str, budget: int, goal: float, first, h
         "completeness": result.completeness,
         "found_at_target": bool(found),
         "completeness_per_view": [v.completeness for v in result.views],
+        # the arm's joint motion between the views taken (L2 of each move's joint change)
+        "joint_travel_rad": float(np.linalg.norm(np.diff([v.q for v in result.views], axis=0), axis=1).sum()),
         "timings_s": result.timings_s,
         "visible_per_view": camera.visible_per_part,
     }
@@ -221,6 +223,7 @@ def summarise(runs: list[dict], budget: int) -> dict:
             "complete_within_4_views": float(np.mean([r["complete"] and r["views"] <= 4 for r in rs])),
             "found_within_4_views": float(np.mean([r["found_at_target"] and r["views"] <= 4 for r in rs])),
             "loop_s_median": float(np.median([sum(r["timings_s"].values()) for r in rs])),
+            "joint_travel_rad_mean": float(np.mean([r["joint_travel_rad"] for r in rs])),
             "causes": {c: sum(r["cause"] == c for r in rs) for c in sorted({r["cause"] for r in rs})},
         }
 
@@ -301,6 +304,8 @@ def run(args: argparse.Namespace) -> dict:
         out["nbv_fewer_views_than_circle"] = float(1 - n / c)
         c, n = summary["circle"]["views_needed_at_target_mean"], summary["nbv"]["views_needed_at_target_mean"]
         out["nbv_fewer_views_than_circle_at_target"] = float(1 - n / c)
+        c, n = summary["circle"]["joint_travel_rad_mean"], summary["nbv"]["joint_travel_rad_mean"]
+        out["nbv_less_joint_travel_than_circle"] = float(1 - n / c)
     if "oracle" in summary and "circle" in summary:  # how far any view choice could go on these scenes
         out["oracle_fewer_views_than_circle"] = float(
             1 - summary["oracle"]["views_needed_mean"] / summary["circle"]["views_needed_mean"]

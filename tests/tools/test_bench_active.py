@@ -8,6 +8,7 @@ from tools.bench_active import summarise
 def _run(views: int, complete: bool, at_target: bool, best_part_visible: list[float]) -> dict:
     return {
         "views": views,
+        "joint_travel_rad": 0.5 * (views - 1),
         "complete": complete,
         "found_at_target": at_target,
         "best_part_visible": best_part_visible,
@@ -28,6 +29,7 @@ def test_runs_that_never_complete_count_as_the_budget_plus_one_and_scenes_are_sp
     assert s["views_needed_at_target_mean"] == pytest.approx((2 + 7 + 7 + 5) / 4)
     assert s["found_within_4_views"] == pytest.approx(1 / 4)
     assert s["causes"] == {"ok": 2, "seen, not detected": 2}
+    assert s["joint_travel_rad_mean"] == pytest.approx(0.5 * (1 + 2 + 5 + 4) / 4)
     easy = s["by_scene"]["every part at least half in sight from some view"]
     hard = s["by_scene"]["a part less than half in sight from every view"]
     assert (easy["scenes"], hard["scenes"]) == (2, 2)
