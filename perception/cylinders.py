@@ -286,6 +286,37 @@ def _narrow_arc_fits(points: np.ndarray, center: np.ndarray, axis: np.ndarray, b
     return (rss_plane - rss_cyl) / 2.0 >= _FLAT_F * rss_cyl / (n - 5)
 
 
+def bend_ratio(
+    points: np.ndarray, normals: np.ndarray, center: np.ndarray, axis: np.ndarray, radius_m: float, spacing_m: float
+) -> float:
+    """How fast the points' normals turn across the axis, against a cylinder of ``radius_m``: the
+    mean of ``(n_j - n_i) . d / |d|^2`` over neighbouring pairs (``d`` their offset across the
+    axis, 1.5 to 3 ``spacing_m``), times the radius.
+
+    A cylinder's surface gives 1 with exact normals, less with estimated ones (a local plane fit
+    smooths the bend; noise adds no bias): at most 0.96 noise-free and 0.67 at 0.3 px on the
+    bench's fits (medians 0.88 and 0.56). A larger cylinder laid over the tops of thinner pipes
+    side by side gets more, its inliers bending with the thin pipes: 1.04-1.61 measured, 9 of 11
+    above 1.1 (36-68 mm fits over three or five 15-20 mm pipes).
+    """
+    from scipy.spatial import cKDTree
+
+    rel = points - center
+    radial = rel - np.outer(rel @ axis, axis)
+    n = normals * np.sign(np.einsum("ij,ij->i", normals, radial))[:, None]  # outward
+    pairs = cKDTree(points).query_pairs(3.0 * spacing_m, output_type="ndarray")
+    if not len(pairs):
+        return 0.0
+    d = points[pairs[:, 1]] - points[pairs[:, 0]]
+    d -= np.outer(d @ axis, axis)
+    dd = np.einsum("ij,ij->i", d, d)
+    far = dd > (1.5 * spacing_m) ** 2
+    if not far.any():
+        return 0.0
+    dn = n[pairs[far, 1]] - n[pairs[far, 0]]
+    return float(np.mean(np.einsum("ij,ij->i", dn, d[far]) / dd[far]) * radius_m)
+
+
 def arc_supported(
     points: np.ndarray,
     center: np.ndarray,
@@ -338,6 +369,9 @@ _ARC_GAP_SPACINGS = 2.0  # neighbouring voxel centroids on a surface are up to ~
 # _refit_shared: a cylinder is refitted when the points it lost to the others and won from them
 # are this share of its inliers or more, on at most this many points, starting from its fit
 _REFIT_CHANGE = 0.1
+# a fit whose inliers bend faster than this lies over thinner pipes side by side (see bend_ratio;
+# on the bench at 0.3 px: found 90.8 -> 92.2 %, the T 85 -> 90 %, the paper's levels unchanged)
+_MAX_BEND = 1.1
 _CANDIDATES = 3  # distinct hypotheses tried in turn, best first, before a draw counts as failed ...
 _CANDIDATE_SUPPORT = 3.0  # ... when the first one that failed held this many times min_inliers
 _REFIT_POINTS = 1500
@@ -860,6 +894,7 @@ def extract_cylinders(
             arc_supported(points[idx], center, a, arc, min_inliers, min_arc_deg, narrow_arc_deg, distance_m)
             and radius_min_m <= r <= radius_max_m
             and length >= min_length_m
+            and bend_ratio(points[idx], normals[idx], center, a, r, point_spacing_m) <= _MAX_BEND
         )
         return ((c, a, r, idx, center, length, lo, hi, arc), None) if ok else (None, idx)
 

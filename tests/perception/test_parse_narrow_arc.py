@@ -121,3 +121,25 @@ def test_narrow_piece_on_a_wider_fits_surface_is_a_duplicate():
     pts2 = np.vstack([pipe, other])
     narrow2 = _shifted(_fit(other, 0.1 * e1, 0.036, 70.0), offset=len(pipe))
     assert narrow_duplicates([wide, narrow2], pts2, 90.0, 0.004) == []
+
+
+def test_a_cylinder_bends_as_its_radius_and_one_over_thinner_pipes_faster():
+    """Exact normals: points on a cylinder give a bend ratio of 1; the tops of 15 mm pipes side by
+    side, taken as one 45 mm cylinder (its inliers among them), bend with the pipes: 3 = 45 / 15."""
+    from perception.cylinders import bend_ratio
+
+    e1, e2 = perpendicular_basis(AXIS)
+    t, phi = np.meshgrid(np.arange(-0.1, 0.1, 0.004), np.radians(np.arange(-80, 80, 8)))
+    radial = np.cos(phi.ravel())[:, None] * e1 + np.sin(phi.ravel())[:, None] * e2
+    pts = 0.03 * radial + t.ravel()[:, None] * AXIS
+    assert bend_ratio(pts, radial, np.zeros(3), AXIS, 0.03, 0.004) == pytest.approx(1.0, abs=1e-9)
+
+    tops = [0.015 * radial + t.ravel()[:, None] * AXIS + x * e2 for x in (-0.03, 0.0, 0.03)]
+    pts, normals = np.vstack(tops), np.vstack([radial] * 3)
+    centre = -0.03 * e1  # a 45 mm cylinder on the middle one's top
+    # its inliers: within 3 mm of it, normals within 30 degrees of its radial directions
+    rel = np.cross(AXIS, np.cross(pts - centre, AXIS))
+    dist = np.linalg.norm(rel, axis=1)
+    near = (np.abs(dist - 0.045) < 0.003) & (np.einsum("ij,ij->i", normals, rel) > np.cos(np.radians(30)) * dist)
+    assert near.sum() > 300
+    assert bend_ratio(pts[near], normals[near], centre, AXIS, 0.045, 0.004) == pytest.approx(3.0, rel=0.05)

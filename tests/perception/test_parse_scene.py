@@ -257,3 +257,55 @@ def test_elbow_arms_do_not_lean_toward_each_other(rendered_elbow, sigma_px, tol_
         assert err < tol_deg
         best = min(sm.cylinders, key=lambda c: _angle_deg(c.axis, t.axis))
         assert abs(best.radius_m - t.radius_m) < 0.001
+
+
+@pytest.mark.slow
+def test_rendered_pipes_of_one_size_side_by_side_are_each_found():
+    """Three 20 mm pipes 3 mm apart on the box floor, two Kinect views at Blensor 0.19 px: a
+    60 mm cylinder laid over the tops of two of them took both (measured) until fits bending
+    faster than their radius were refused. Each is found, radius within 1 mm, axis within 2 deg."""
+    from perception.camera import Intrinsics
+    from perception.depth import depth_to_cloud
+    from perception.sim.noise import NoiseConfig, apply_noise
+    from perception.sim.pipes import straight_pipe
+    from perception.sim.render import DepthRenderer
+    from perception.sim.scene import PlacedObject, Scene, SceneConfig, generate_scene
+    from perception.views import look_at
+
+    cfg = SceneConfig(box_inner_m=(0.5, 0.4, 0.14))
+    empty = generate_scene(cfg.model_copy(update={"n_objects": 0}))
+    rng = np.random.default_rng([20, 3, 3, 19, 0])
+    r, yaw = 0.02, rng.uniform(-0.3, 0.3)
+    R = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    placed = []
+    for k in (-1, 0, 1):
+        T_box_pipe = np.eye(4)
+        T_box_pipe[:3, :3] = R
+        T_box_pipe[:3, 3] = R @ [0.0, k * (2 * r + 0.003), 0.0] + [0, 0, r + 5e-4]
+        placed.append(PlacedObject(straight_pipe(r, 0.2), empty.T_base_box @ T_box_pipe))
+    scene = Scene(cfg, None, empty.T_base_table, empty.T_base_box, tuple(placed))
+    intr = Intrinsics.preset("kinect")
+    renderer = DepthRenderer(scene.meshes(), intr)
+    cameras = []
+    for _ in range(2):
+        az, el, dist = rng.uniform(-np.pi, np.pi), np.radians(rng.uniform(55, 80)), rng.uniform(0.7, 1.1)
+        eye = scene.box_center_base + dist * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        cameras.append(look_at(eye, scene.box_center_base))
+    pts, origins = [], []
+    for T in cameras:
+        depth = apply_noise(renderer.render(T).depth, NoiseConfig(model="blensor", sigma_px=0.19), rng)
+        p = depth_to_cloud(depth, intr, T_frame_camera=T)
+        local = (p - scene.T_base_box[:3, 3]) @ scene.T_base_box[:3, :3]  # the box and 5 cm around it
+        keep = np.all(np.abs(local[:, :2]) < np.array(cfg.box_inner_m[:2]) / 2 + cfg.wall_thickness_m + 0.05, axis=1)
+        keep &= local[:, 2] > -0.05
+        pts.append(p[keep])
+        origins.append(np.broadcast_to(T[:3, 3], p[keep].shape))
+    sm = parse_scene(np.vstack(pts), viewpoint=np.vstack(origins))
+    for o in scene.objects:
+        axis, centre = o.T_base_object[:3, 0], o.T_base_object[:3, 3]
+        near = [
+            c
+            for c in sm.cylinders
+            if np.linalg.norm(np.cross(c.center - centre, axis)) < 0.01 and _angle_deg(c.axis, axis) < 2.0
+        ]
+        assert len(near) == 1 and abs(near[0].radius_m - r) < 0.001
