@@ -11,6 +11,9 @@ on its surface (within 5 mm) inside its extent. It is found when a parsed cylind
 within 5 degrees, its centre within 1 cm of the true axis line and inside the true extent, and its
 radius within 5 mm. A parsed cylinder that matches no true cylinder is false.
 
+Pipes of one size lying side by side (``side_by_side``), as they often lie in a bin, are a
+scene of their own: the share of them found.
+
 The T's detection rate is also given for the scenes where each of its parts is at least half in
 sight (the simulator's visible share of its camera-facing side, from the better of the two views)
 and for the rest, where one part is mostly hidden: there no single parse can be expected to see
@@ -340,6 +343,61 @@ def _synthetic(args, template) -> dict:
     return out
 
 
+def _side_by_side(seed: int) -> dict:
+    """Straight pipes of one size side by side on the box floor (touching, or 3 mm apart), as pipes
+    often lie in a bin: the share of them found, per radius and noise level (two views as above)."""
+    from itertools import product
+
+    from perception.camera import Intrinsics
+    from perception.parse import parse_scene
+    from perception.sim.pipes import straight_pipe
+    from perception.sim.render import DepthRenderer
+    from perception.sim.scene import PlacedObject, Scene, SceneConfig, generate_scene
+    from perception.views import look_at
+
+    cfg = SceneConfig(box_inner_m=(0.5, 0.4, 0.14))
+    empty = generate_scene(cfg.model_copy(update={"n_objects": 0}))
+    intr = Intrinsics.preset("kinect")
+    found: dict[tuple, list[int]] = {}
+    settings = list(product((0.015, 0.02, 0.03), (3, 5), (0.0, 0.003), (0.1, 0.19), range(2)))
+    for r, n, gap, level, trial in settings:
+        rng = np.random.default_rng([seed, round(r * 1e3), n, round(gap * 1e3), round(level * 100), trial])
+        yaw = rng.uniform(-0.3, 0.3)
+        R = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+        placed = []
+        for k in range(n):
+            T = np.eye(4)
+            T[:3, :3] = R
+            T[:3, 3] = R @ [0.0, (k - (n - 1) / 2) * (2 * r + gap), 0.0] + [0, 0, r + 5e-4]
+            placed.append(PlacedObject(straight_pipe(r, 0.2), empty.T_base_box @ T))
+        scene = Scene(cfg, None, empty.T_base_table, empty.T_base_box, tuple(placed))
+        renderer = DepthRenderer(scene.meshes(), intr)
+        views = []
+        for _ in range(2):
+            az, el, dist = rng.uniform(-np.pi, np.pi), np.radians(rng.uniform(55, 80)), rng.uniform(0.7, 1.1)
+            eye = scene.box_center_base + dist * np.array(
+                [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)]
+            )
+            T = look_at(eye, scene.box_center_base)
+            views.append((T, renderer.render(T)))
+        P, O, L = _fuse(scene, intr, views, level, rng)
+        sm = parse_scene(P, viewpoint=O)
+        hits = [
+            any(_matches(f, c) for f in sm.cylinders) for *_, c, visible in _true_cylinders(scene, P, L, 300) if visible
+        ]
+        found.setdefault((round(r * 1e3), level), []).extend(hits)
+    every = [h for v in found.values() for h in v]
+    return {
+        "scenes": len(settings),
+        "pipes": len(every),
+        "found_rate": float(np.mean(every)),
+        "found_rate_by_radius_mm_and_px": {
+            f"{r} mm, {lv} px": float(np.mean(v)) for (r, lv), v in sorted(found.items())
+        },
+        "scene": "3 or 5 straight pipes of 15, 20 or 30 mm side by side, touching or 3 mm apart, 2 per setting",
+    }
+
+
 def _timing(args, template) -> dict:
     from perception.parse import parse_scene
 
@@ -464,6 +522,7 @@ def run(args: argparse.Namespace) -> dict:
         "scenes_per_level": args.scenes,
         "tee_template_nodes": len(template.graph),
         "levels": _synthetic(args, template),
+        "side_by_side": _side_by_side(args.seed),
         "timing_two_view": _timing(args, template),
         "real_pcl_mug": _mug(data, args.repeats),
         "real_mosd": _mosd(data),
