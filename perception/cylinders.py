@@ -301,6 +301,8 @@ def bend_ratio(
     """
     from scipy.spatial import cKDTree
 
+    step = max(1, len(points) // _BEND_POINTS)  # a sample is enough for a mean over pairs
+    points, normals = points[::step], normals[::step]
     rel = points - center
     radial = rel - np.outer(rel @ axis, axis)
     n = normals * np.sign(np.einsum("ij,ij->i", normals, radial))[:, None]  # outward
@@ -372,6 +374,7 @@ _REFIT_CHANGE = 0.1
 # a fit whose inliers bend faster than this lies over thinner pipes side by side (see bend_ratio;
 # on the bench at 0.3 px: found 90.8 -> 92.2 %, the T 85 -> 90 %, the paper's levels unchanged)
 _MAX_BEND = 1.1
+_BEND_POINTS = 600
 _CANDIDATES = 3  # distinct hypotheses tried in turn, best first, before a draw counts as failed ...
 _CANDIDATE_SUPPORT = 3.0  # ... when the first one that failed held this many times min_inliers
 _REFIT_POINTS = 1500
