@@ -76,8 +76,9 @@ def test_the_loops_parse_finds_both_parts_of_a_thin_tee_in_one_view():
 def test_a_tee_in_a_pile_that_is_one_cluster_is_found_in_three_fused_views():
     """The bench's scene 23: the T among five pipes that touch, fused from three views (true poses).
 
-    The cluster breaks into more pieces than 12 cylinders before the T's branch is tried: with the
-    loop's cap the T is complete at its pose, with 12 it is not found.
+    With the loop's parse the T is complete at its pose. (The cluster broke into more pieces than
+    12 cylinders before the T's branch was tried, hence the loop's higher cap; since fits laid over
+    thinner pipes are refused, 12 suffice here too.)
     """
     from perception.depth import depth_to_cloud
     from perception.parse import parse_scene
@@ -121,7 +122,6 @@ def test_a_tee_in_a_pile_that_is_one_cluster_is_found_in_three_fused_views():
         )
 
     assert complete_at_tee(parse_config_for(template))
-    assert not complete_at_tee(parse_config_for(template, max_cylinders=12))
 
 
 def test_the_parse_sees_the_box_inside_its_walls_only():
