@@ -306,7 +306,7 @@ def run(args: argparse.Namespace) -> dict:
         out["nbv_fewer_views_than_circle_at_target"] = float(1 - n / c)
         c, n = summary["circle"]["joint_travel_rad_mean"], summary["nbv"]["joint_travel_rad_mean"]
         out["nbv_less_joint_travel_than_circle"] = float(1 - n / c)
-    if "oracle" in summary and "circle" in summary:  # how far any view choice could go on these scenes
+    if "oracle" in summary and "circle" in summary:  # what choosing views by the truth gives (no bound)
         out["oracle_fewer_views_than_circle"] = float(
             1 - summary["oracle"]["views_needed_mean"] / summary["circle"]["views_needed_mean"]
         )
