@@ -27,7 +27,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "recording", type=Path, help="recording folder (activepick scan --out), or a ViSP eye-in-hand folder"
     )
     parser.add_argument("--json", type=Path, required=True, help="where to write the result")
-    parser.add_argument("--encoder-sigma-deg", type=positive_number, default=0.1, help="joint-encoder noise, deg")
+    parser.add_argument(
+        "--encoder-sigma-deg", type=positive_number, default=None, help="recording: joint-encoder noise, deg (0.1)"
+    )
     parser.add_argument(
         "--corner-sigma-px",
         type=positive_number,
@@ -35,7 +37,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="corner detection noise, px (default: NoiseConfig's, 0.5)",
     )
     parser.add_argument(
-        "--no-joint-offsets", action="store_true", help="do not estimate the arm's per-joint zero offsets"
+        "--no-joint-offsets", action="store_true", help="recording: do not estimate the arm's per-joint zero offsets"
     )
     parser.add_argument(
         "--allow-unobservable", action="store_true", help="report a not-observable hand-eye instead of failing"
@@ -43,18 +45,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--pose-sigma-mm",
         type=positive_number,
-        default=1.0,
-        help="ViSP folder: the given flange poses' accuracy, mm per axis (the arm's absolute accuracy)",
+        default=None,
+        help="ViSP folder: the given flange poses' accuracy, mm per axis (the arm's absolute accuracy; 1.0)",
     )
     parser.add_argument(
-        "--pose-sigma-deg", type=positive_number, default=0.1, help="ViSP folder: the flange poses' accuracy, deg"
+        "--pose-sigma-deg",
+        type=positive_number,
+        default=None,
+        help="ViSP folder: the flange poses' accuracy, deg (0.1)",
     )
 
 
 def build_config(args: argparse.Namespace):
     from estimation.config import CalibrationConfig, GraphConfig, NoiseConfig
 
-    noise = NoiseConfig(encoder_sigma_rad=math.radians(args.encoder_sigma_deg))
+    noise = NoiseConfig(encoder_sigma_rad=math.radians(args.encoder_sigma_deg or 0.1))
     if args.corner_sigma_px is not None:
         noise = noise.model_copy(update={"corner_sigma_px": args.corner_sigma_px})
     return CalibrationConfig(
@@ -105,10 +110,16 @@ def _run_visp(args: argparse.Namespace) -> int:
     from estimation.poses import pose_error
     from tools.handeye_datasets import read_visp
 
+    if args.encoder_sigma_deg is not None or args.no_joint_offsets:
+        raise ToolError(
+            f"{args.recording}: a ViSP folder holds flange poses, not joint readings: --encoder-sigma-deg and "
+            "--no-joint-offsets are for recordings; give the poses' accuracy with --pose-sigma-mm / --pose-sigma-deg"
+        )
     config = build_config(args)
     check_output("--json", args.json, inputs=[args.recording])
     data = read_visp(args.recording)
-    res, cv, seen = calibrate_posed_images(data, 1e-3 * args.pose_sigma_mm, math.radians(args.pose_sigma_deg), config)
+    sigma_mm, sigma_deg = args.pose_sigma_mm or 1.0, args.pose_sigma_deg or 0.1
+    res, cv, seen = calibrate_posed_images(data, 1e-3 * sigma_mm, math.radians(sigma_deg), config)
     np.set_printoptions(precision=5, suppress=True)
     print(f"hand-eye T_flange_camera (board, {len(seen)} of {len(data.images)} views with the board found):")
     print(res.T_flange_camera)
@@ -132,8 +143,8 @@ def _run_visp(args: argparse.Namespace) -> int:
         "opencv_from_result_mm_deg": {m: e and [1e3 * e[0], math.degrees(e[1])] for m, e in vs.items()},
         "config": {
             **config.model_dump(),
-            "pose_sigma_mm": args.pose_sigma_mm,
-            "pose_sigma_deg": args.pose_sigma_deg,
+            "pose_sigma_mm": sigma_mm,
+            "pose_sigma_deg": sigma_deg,
         },
     }
     args.json.write_text(json.dumps(out, indent=2) + "\n")
@@ -160,6 +171,11 @@ def run(args: argparse.Namespace) -> int:
         raise ToolError(
             f"{args.recording}: neither a recording (no meta.json; activepick scan --out makes one) nor a ViSP "
             "eye-in-hand folder (no <robot>_pose_rPe_1.yaml)"
+        )
+    if args.pose_sigma_mm is not None or args.pose_sigma_deg is not None:
+        raise ToolError(
+            f"{args.recording}: --pose-sigma-mm / --pose-sigma-deg are for a ViSP folder's given flange poses; "
+            "a recording's come from its joint readings (--encoder-sigma-deg)"
         )
     config = build_config(args)
     check_output("--json", args.json, inputs=[args.recording])
