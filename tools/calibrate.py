@@ -110,11 +110,6 @@ def _run_visp(args: argparse.Namespace) -> int:
     from estimation.poses import pose_error
     from tools.handeye_datasets import read_visp
 
-    if args.encoder_sigma_deg is not None or args.no_joint_offsets:
-        raise ToolError(
-            f"{args.recording}: a ViSP folder holds flange poses, not joint readings: --encoder-sigma-deg and "
-            "--no-joint-offsets are for recordings; give the poses' accuracy with --pose-sigma-mm / --pose-sigma-deg"
-        )
     config = build_config(args)
     check_output("--json", args.json, inputs=[args.recording])
     data = read_visp(args.recording)
@@ -165,18 +160,23 @@ def run(args: argparse.Namespace) -> int:
     from tools.handeye_datasets import visp_prefix
 
     check_recording(args.recording)
-    if not (args.recording / "meta.json").is_file():
-        if visp_prefix(args.recording):
-            return _run_visp(args)
+    visp = not (args.recording / "meta.json").is_file()
+    if visp and not visp_prefix(args.recording):
         raise ToolError(
             f"{args.recording}: neither a recording (no meta.json; activepick scan --out makes one) nor a ViSP "
             "eye-in-hand folder (no <robot>_pose_rPe_1.yaml)"
         )
-    if args.pose_sigma_mm is not None or args.pose_sigma_deg is not None:
-        raise ToolError(
-            f"{args.recording}: --pose-sigma-mm / --pose-sigma-deg are for a ViSP folder's given flange poses; "
-            "a recording's come from its joint readings (--encoder-sigma-deg)"
-        )
+    # the options of the other kind of input are refused, not ignored
+    if visp:
+        other = {"--encoder-sigma-deg": args.encoder_sigma_deg, "--no-joint-offsets": args.no_joint_offsets or None}
+    else:
+        other = {"--pose-sigma-mm": args.pose_sigma_mm, "--pose-sigma-deg": args.pose_sigma_deg}
+    given = [name for name, value in other.items() if value is not None]
+    if given:
+        what = "a ViSP folder (flange poses, no joint readings)" if visp else "a recording (joint readings)"
+        raise ToolError(f"{args.recording} is {what}: {', '.join(given)} do not apply to it")
+    if visp:
+        return _run_visp(args)
     config = build_config(args)
     check_output("--json", args.json, inputs=[args.recording])
     import numpy as np

@@ -88,9 +88,11 @@ def test_a_visp_folder_missing_an_image_or_with_lens_distortion_is_refused_namin
     # options of the other kind of input: refused, not ignored
     argv = ["calibrate", str(tmp_path / "visp"), "--json", str(tmp_path / "cal.json"), "--no-joint-offsets"]
     assert main(argv) == 1
-    assert "--no-joint-offsets are for recordings" in capsys.readouterr().err
+    assert (
+        "is a ViSP folder (flange poses, no joint readings): --no-joint-offsets do not apply" in capsys.readouterr().err
+    )
     (tmp_path / "rec").mkdir()
     (tmp_path / "rec" / "meta.json").write_text("{}")
     assert main(["calibrate", str(tmp_path / "rec"), "--json", str(tmp_path / "cal.json"), "--pose-sigma-mm", "1"]) == 1
-    assert "are for a ViSP folder's given flange poses" in capsys.readouterr().err
+    assert "is a recording (joint readings): --pose-sigma-mm do not apply" in capsys.readouterr().err
     assert not (tmp_path / "cal.json").exists()
