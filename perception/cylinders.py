@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from perception._kernels import dot3, gram
+from perception.filters import normal_turn
 
 __all__ = [
     "CylinderFit",
@@ -289,9 +290,9 @@ def _narrow_arc_fits(points: np.ndarray, center: np.ndarray, axis: np.ndarray, b
 def bend_ratio(
     points: np.ndarray, normals: np.ndarray, center: np.ndarray, axis: np.ndarray, radius_m: float, spacing_m: float
 ) -> float:
-    """How fast the points' normals turn across the axis, against a cylinder of ``radius_m``: the
-    mean of ``(n_j - n_i) . d / |d|^2`` over neighbouring pairs (``d`` their offset across the
-    axis, 1.5 to 3 ``spacing_m``), times the radius.
+    """How fast the points' normals turn across the axis, against a cylinder of ``radius_m``:
+    :func:`perception.filters.normal_turn` (outward normals, pairs within 3 ``spacing_m`` whose
+    offset across the axis is over 1.5 ``spacing_m``) times the radius.
 
     A cylinder's surface gives 1 with exact normals, less with estimated ones (a local plane fit
     smooths the bend; noise adds no bias): at most 0.96 noise-free and 0.67 at 0.3 px on the
@@ -299,24 +300,12 @@ def bend_ratio(
     side by side gets more, its inliers bending with the thin pipes: 1.04-1.61 measured, 9 of 11
     above 1.1 (36-68 mm fits over three or five 15-20 mm pipes).
     """
-    from scipy.spatial import cKDTree
-
     step = max(1, len(points) // _BEND_POINTS)  # a sample is enough for a mean over pairs
     points, normals = points[::step], normals[::step]
     rel = points - center
     radial = rel - np.outer(rel @ axis, axis)
-    n = normals * np.sign(np.einsum("ij,ij->i", normals, radial))[:, None]  # outward
-    pairs = cKDTree(points).query_pairs(3.0 * spacing_m, output_type="ndarray")
-    if not len(pairs):
-        return 0.0
-    d = points[pairs[:, 1]] - points[pairs[:, 0]]
-    d -= np.outer(d @ axis, axis)
-    dd = np.einsum("ij,ij->i", d, d)
-    far = dd > (1.5 * spacing_m) ** 2
-    if not far.any():
-        return 0.0
-    dn = n[pairs[far, 1]] - n[pairs[far, 0]]
-    return float(np.mean(np.einsum("ij,ij->i", dn, d[far]) / dd[far]) * radius_m)
+    outward = normals * np.sign(np.einsum("ij,ij->i", normals, radial))[:, None]
+    return normal_turn(points, outward, 3.0 * spacing_m, across_axis=axis, min_pair_m=1.5 * spacing_m) * radius_m
 
 
 def arc_supported(

@@ -76,6 +76,38 @@ def estimate_normals(
     return normals
 
 
+def normal_turn(
+    points: np.ndarray,
+    normals: np.ndarray,
+    pair_m: float,
+    across_axis: np.ndarray | None = None,
+    min_pair_m: float = 0.0,
+) -> float:
+    """How fast the normals, as oriented, turn with position (1/m): the mean of
+    ``(n_j - n_i) . d / |d|^2`` over the pairs of points closer than ``pair_m``, ``d = p_j - p_i``.
+
+    With ``across_axis``, ``d`` loses its component along it (a cylinder's bend, not its length);
+    pairs with ``|d|`` not above ``min_pair_m`` are left out. A plane gives 0, a sphere of radius r
+    with outward normals 1/r. 0 when there is no pair.
+    """
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(points).query_pairs(pair_m, output_type="ndarray")
+    if not len(pairs):
+        return 0.0
+    d = points[pairs[:, 1]] - points[pairs[:, 0]]
+    if across_axis is not None:
+        d -= np.outer(d @ across_axis, across_axis)
+    dd = np.einsum("ij,ij->i", d, d)
+    if min_pair_m > 0:
+        far = dd > min_pair_m**2
+        if not far.any():
+            return 0.0
+        pairs, d, dd = pairs[far], d[far], dd[far]
+    dn = normals[pairs[:, 1]] - normals[pairs[:, 0]]
+    return float(np.mean(np.einsum("ij,ij->i", dn, d) / np.maximum(dd, 1e-12)))
+
+
 def estimate_noise(
     points: np.ndarray, rng: np.random.Generator, radius_m: float = 0.02, samples: int = 400, min_neighbours: int = 12
 ) -> float:

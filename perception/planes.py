@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from perception._kernels import dot3
+from perception.filters import normal_turn
 
 __all__ = ["Plane", "fit_plane", "remove_planes"]
 
@@ -152,13 +153,5 @@ def _convexity(points: np.ndarray, normals: np.ndarray, rays: np.ndarray, normal
     negative at its concave borders with walls and objects), a cylinder's of radius r diverge
     (1/r across its axis, 0 along it: 1/(2r) on average).
     """
-    from scipy.spatial import cKDTree
-
     front = np.sign(-(rays @ normal).sum()) or 1.0  # the plane's normal as the sensor sees it
-    n = normals * np.where(normals @ normal >= 0, front, -front)[:, None]
-    pairs = cKDTree(points).query_pairs(pair_m, output_type="ndarray")
-    if len(pairs) == 0:
-        return 0.0
-    d = points[pairs[:, 1]] - points[pairs[:, 0]]
-    dn = n[pairs[:, 1]] - n[pairs[:, 0]]
-    return float(np.mean(np.einsum("ij,ij->i", dn, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12)))
+    return normal_turn(points, normals * np.where(normals @ normal >= 0, front, -front)[:, None], pair_m)
