@@ -355,6 +355,7 @@ _OFF_SURFACE_BANDS = 0.4  # see _consistent_extent
 _STEP_BANDS = 0.8  # see _residual_step
 _NARROW_SLICE = 0.5  # see _full_arc_extent
 _NARROW_KEEP = 0.8  # see _full_arc_extent
+_DENSE_RUN, _SPARSE_SHARE = 8, 0.25  # see _dense_extent
 _COS_TANGENT = np.cos(np.radians(60.0))
 _ARC_GAP_SPACINGS = 2.0  # neighbouring voxel centroids on a surface are up to ~1.5 voxel edges apart
 # _refit_shared: a cylinder is refitted when the points it lost to the others and won from them
@@ -516,6 +517,41 @@ def _largest_run(t: np.ndarray, max_gap_m: float) -> np.ndarray:
     mask = np.zeros(len(t), bool)
     mask[order[starts[k] : ends[k]]] = True
     return mask
+
+
+def _dense_extent(t: np.ndarray, keep_m: float) -> np.ndarray:
+    """Mask of the axial coordinates ``t`` without their sparse ends.
+
+    Stray points on a cylinder's extended surface (the floor along the line where it touches
+    it) can follow one another within the gap that still counts as one run, and an extent taken
+    lowest to highest runs on over them: in the active loop (bench seed 59) a T's 45 mm branch
+    came out 89 mm long, through its run, on seven such points, and the T went unmatched. So
+    each end is cut back to where ``_DENSE_RUN`` consecutive points first lie at a density along
+    the axis of at least ``_SPARSE_SHARE`` of the central 80 % of them, unless the cut would
+    span no more than ``keep_m``: where a branch leaves its run, its first millimetres are a
+    strip along its top, as sparse as strays (cut, a T template's branch lost 4 mm).
+
+    Used where points are shared out (:func:`_share_junctions`). Tried in the extraction's own
+    extents (:func:`_finish`), it cut noisy clouds' sparse true ends (``bench perception`` at
+    0.3 px: found 92.9 -> 91.5 %, the T 95 -> 90 %); so did cutting there at the largest dense
+    stretch instead (a run had gone on over 5 cm of scattered points to a cross: 90.1 %, 90 %).
+    """
+    n = len(t)
+    k = _DENSE_RUN
+    if n < 4 * k:
+        return np.ones(n, bool)
+    ts = np.sort(t)
+    core = ts[int(0.9 * n)] - ts[int(0.1 * n)]
+    if core <= 0:
+        return np.ones(n, bool)
+    dense = ts[k:] - ts[:-k] <= k * core / (_SPARSE_SHARE * 0.8 * n)  # windows ts[i .. i + k]
+    if not dense.any():
+        return np.ones(n, bool)
+    lo = ts[int(np.argmax(dense))]
+    hi = ts[len(dense) - 1 - int(np.argmax(dense[::-1])) + k]
+    lo = ts[0] if lo - ts[0] <= keep_m else lo
+    hi = ts[-1] if ts[-1] - hi <= keep_m else hi
+    return (t >= lo) & (t <= hi)
 
 
 def _finish(points, normals, idx, c, a, r, distance_m, cos_min, max_gap_m, window=None, rays=None):
@@ -1075,8 +1111,9 @@ def _share_junctions(points, normals, taken, fits, distance_m, cos_min, max_gap_
     left, came out 2-3 cm short of its length. Once every cylinder is known, each point that
     some cylinder took (``taken``, indices) and that is an inlier of one or more of them
     (distance and normal) goes to the one it fits best, and each cylinder's extent is that of its
-    points (one contiguous run along its axis). Points no cylinder took stay out: on a noisy
-    cloud they would stretch a cylinder along whatever surface its band grazes.
+    points (one contiguous run along its axis, without sparse ends: :func:`_dense_extent`).
+    Points no cylinder took stay out: on a noisy cloud they would stretch a cylinder along
+    whatever surface its band grazes.
     """
     owner, t = _nearest_surface(points[taken], normals[taken], fits, distance_m, cos_min)
     a = np.array([f.axis for f in fits])
@@ -1087,6 +1124,7 @@ def _share_junctions(points, normals, taken, fits, distance_m, cos_min, max_gap_
             out.append(f)
             continue
         sel = sel[_largest_run(t[sel, k], max_gap_m)]
+        sel = sel[_dense_extent(t[sel, k], f.radius_m)]
         lo, hi = float(t[sel, k].min()), float(t[sel, k].max())
         out.append(replace(f, center=f.center + a[k] * 0.5 * (lo + hi), length_m=hi - lo, inliers=taken[sel]))
     return out

@@ -496,3 +496,73 @@ def test_one_long_cylinder_is_not_cut():
         vox, normals, distance_m=0.005, rng=np.random.default_rng(0), rays=rays, weights=w, **HOUSEHOLD
     )
     assert len(found) == 1 and abs(found[0].length_m - 0.22) < 0.01 and abs(found[0].radius_m - 0.045) < 0.001
+
+
+def _top_half(center, axis, radius_m, t_range, spacing_m):
+    """Points and outward normals of a cylinder's upper half (z >= axis) over ``t_range`` along it."""
+    _, e2 = perpendicular_basis(axis)
+    if e2[2] < 0:
+        e2 = -e2
+    t, phi = np.meshgrid(np.arange(*t_range, spacing_m), np.arange(0.0, np.pi, spacing_m / radius_m))
+    radial = np.cos(phi.ravel())[:, None] * np.cross(e2, axis) + np.sin(phi.ravel())[:, None] * e2
+    return center + t.ravel()[:, None] * axis + radius_m * radial, radial
+
+
+def test_sparse_stray_points_do_not_stretch_a_branch_through_its_run():
+    # a T (12 mm run along x, branch along +y from its axis to 45 mm) and seven stray points 4 mm
+    # apart on the branch's extended surface behind the run (the floor along the line where that
+    # surface touches it): each within the run gap of the next, they stretched the branch through
+    # the run (measured in the active loop, seed 59: 89 mm for 45, and the T went unmatched)
+    import perception.cylinders as pc
+    from perception.cylinders import CylinderFit, _share_junctions
+
+    r, x, y = 0.012, np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    run, run_n = _top_half(np.zeros(3), x, r, (-0.07, 0.07), 0.002)
+    branch, branch_n = _top_half(np.zeros(3), y, r, (0.0, 0.045), 0.002)
+    run_keep = ~((run[:, 0] ** 2 + run[:, 2] ** 2 < r * r) & (run[:, 1] > 0))  # inside the branch
+    branch_keep = branch[:, 1] ** 2 + branch[:, 2] ** 2 >= r * r  # outside the run
+    branch, branch_n = branch[branch_keep], branch_n[branch_keep]
+    phi = np.radians(200.0)  # low on the branch's flank, behind the run (y < -r)
+    stray_y = np.arange(-0.037, -r, 0.004)
+    stray = np.column_stack([np.full(len(stray_y), r * np.cos(phi)), stray_y, np.full(len(stray_y), r * np.sin(phi))])
+    stray_n = np.tile([np.cos(phi), 0.0, np.sin(phi)], (len(stray), 1))
+    pts = np.vstack([run[run_keep], branch, stray])
+    normals = np.vstack([run_n[run_keep], branch_n, stray_n])
+    n_run, n_branch = int(run_keep.sum()), len(branch)
+    fits = [
+        CylinderFit(np.zeros(3), x, r, 0.14, np.arange(n_run), 180.0, 0.0),
+        CylinderFit(np.array([0, 0.0225, 0]), y, r, 0.045, np.arange(n_run, n_run + n_branch), 180.0, 0.0),
+    ]
+
+    def branch_extent():
+        f = _share_junctions(pts, normals, np.arange(len(pts)), fits, 0.004, np.cos(np.radians(30)), 0.025)[1]
+        return f.center[1] - f.length_m / 2, f.center[1] + f.length_m / 2
+
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(pc, "_dense_extent", lambda t, keep_m: np.ones(len(t), bool))
+        assert branch_extent()[0] < -0.03  # the effect the trim removes is real
+    lo, hi = branch_extent()
+    # the branch's own extent: to 2 mm at its end, to 5 mm where it leaves the run (its first
+    # millimetres there are a strip along its top, as sparse as the strays: 4 mm of it goes with
+    # them; without strays the strip stays, being shorter than a radius)
+    own = branch[:, 1]
+    assert abs(lo - own.min()) < 0.005 and abs(hi - own.max()) < 0.002
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_uniformly_sampled_extent_keeps_all_its_points(seed):
+    # the sparse-end trim cuts only where the points thin out: an evenly sampled piece loses none
+    from perception.cylinders import _dense_extent
+
+    t = np.random.default_rng(seed).uniform(-0.05, 0.03, 150)
+    assert _dense_extent(t, keep_m=0.0).all()
+
+
+def test_a_sparse_end_is_cut_only_when_it_spans_more_than_keep_m():
+    # 15 cm evenly sampled, and 8 points 6 mm apart before it (4.8 cm at a sixth of its density):
+    # the cut reaches back to where a window of 8 points is dense, half-way into the strays
+    from perception.cylinders import _dense_extent
+
+    t = np.r_[np.linspace(0.0, 0.15, 150), np.arange(-0.048, 0.0, 0.006)]
+    assert t[_dense_extent(t, keep_m=0.012)].min() > -0.03
+    assert _dense_extent(t, keep_m=0.06).all()
