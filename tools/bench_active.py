@@ -17,6 +17,9 @@ view, yet no complete detection). Each strategy's figures are also given per kin
 (``by_scene``): those where every T part is at least half in sight from some reachable view,
 and those where some part never is (see :func:`summarise`). ``--strategies oracle`` also runs
 the loop with views chosen by the simulator's truth, for reference (``oracle_fewer_views_than_circle``).
+``most_fewer_views_than_circle`` is the most any strategy could save against the circle on the
+scenes run: every strategy shares the first view, so a scene it leaves incomplete needs two
+views at the least.
 """
 
 from __future__ import annotations
@@ -213,11 +216,15 @@ def summarise(runs: list[dict], budget: int) -> dict:
         needed = np.array([r["views"] if r["complete"] else budget + 1 for r in rs], float)
         # the same, counting only a complete detection at the true T (a wrong one ends a run early)
         needed_true = np.array([r["views"] if r["complete"] and r["found_at_target"] else budget + 1 for r in rs])
+        # the fewest any strategy could need: the first view is every strategy's, and a scene it
+        # leaves incomplete takes at least one more
+        least = np.array([1 if r["complete"] and r["views"] == 1 else 2 for r in rs])
         return {
             "scenes": len(rs),
             "views_needed_mean": float(needed.mean()),
             "views_needed_median": float(np.median(needed)),
             "views_needed_at_target_mean": float(needed_true.mean()),
+            "views_needed_least_mean": float(least.mean()),
             "complete_within_budget": float(np.mean([r["complete"] for r in rs])),
             "complete_at_target_within_budget": float(np.mean([r["complete"] and r["found_at_target"] for r in rs])),
             "complete_within_4_views": float(np.mean([r["complete"] and r["views"] <= 4 for r in rs])),
@@ -306,6 +313,9 @@ def run(args: argparse.Namespace) -> dict:
         out["nbv_fewer_views_than_circle_at_target"] = float(1 - n / c)
         c, n = summary["circle"]["joint_travel_rad_mean"], summary["nbv"]["joint_travel_rad_mean"]
         out["nbv_less_joint_travel_than_circle"] = float(1 - n / c)
+    if "circle" in summary:  # the most any strategy could save against the circle on these scenes
+        c = summary["circle"]
+        out["most_fewer_views_than_circle"] = float(1 - c["views_needed_least_mean"] / c["views_needed_mean"])
     if "oracle" in summary and "circle" in summary:  # what choosing views by the truth gives (no bound)
         out["oracle_fewer_views_than_circle"] = float(
             1 - summary["oracle"]["views_needed_mean"] / summary["circle"]["views_needed_mean"]

@@ -37,6 +37,11 @@ def test_runs_that_never_complete_count_as_the_budget_plus_one_and_scenes_are_sp
     assert hard["views_needed_mean"] == pytest.approx((7 + 5) / 2)
 
 
+def test_the_fewest_views_any_strategy_could_need_are_one_where_the_first_view_completes_two_elsewhere():
+    runs = [_run(1, True, True, [1.0, 1.0]), _run(4, True, True, [0.9, 0.6]), _run(6, False, False, [0.3, 1.0])]
+    assert summarise(runs, budget=6)["views_needed_least_mean"] == pytest.approx((1 + 2 + 2) / 3)
+
+
 def test_the_oracle_scores_a_view_by_how_much_more_of_the_target_it_shows():
     """The bench's oracle (the simulator's truth): a view that shows a pipe hidden behind the
     near wall scores its whole rise in sight (~1), the hiding view again scores ~0."""
