@@ -48,7 +48,7 @@ from perception.target import (
     seen_across_junctions,
 )
 from planning.errors import PlanningError, PlanningInputError
-from planning.nbv import NBVConfig, ViewScore, ViewScorer, posed, template_surface, views_around
+from planning.nbv import NBVConfig, ViewScore, ViewScorer, posed, rank_views, template_surface, views_around
 from planning.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 
 Strategy = Literal["nbv", "random", "circle"]
@@ -751,13 +751,11 @@ class ActivePerception:
         planner = MotionPlanner(checker, MotionConfig(timeout_s=1.0, seed=self.cfg.seed))
         strategy = self.cfg.strategy
         if strategy == "nbv":
-            scored = [
-                (scorer.score(T, float(np.linalg.norm(q - q_now))), q)
-                for T, q in self._reachable(self._candidates(detection, centres), q_now, checker)
-            ]
-            scored.sort(key=lambda sq: -sq[0].score)
+            reachable = list(self._reachable(self._candidates(detection, centres), q_now, checker))
+            scores = [scorer.score(T, float(np.linalg.norm(q - q_now))) for T, q in reachable]
+            order = rank_views(scores, [T for T, _ in reachable], [v.T_base_camera for v in self._views], self.cfg.nbv)
             self._timed("nbv", t0)
-            return next((s for s, q in scored if self._go(planner, q_now, q, s)), None)
+            return next((scores[i] for i in order if self._go(planner, q_now, reachable[i][1], scores[i])), None)
         if strategy == "random":
             box_views = self._candidates(None)
             chosen = self._reachable(box_views[self.rng.permutation(len(box_views))], q_now, checker)

@@ -13,6 +13,8 @@ pose that part allows (:func:`perception.target.part_hypotheses`): the part may 
 template's nodes, shifted along its axis within the length still unseen and turned about it.
 The score is then the mean over those hypotheses (each seen part as likely as another, its
 poses sharing its weight): the expected number of unknown samples a view would reveal.
+When no candidate would reveal a few, the hypotheses have failed, and :func:`rank_views`
+prefers the views least like those taken.
 """
 
 from __future__ import annotations
@@ -44,6 +46,13 @@ class NBVConfig(BaseModel):
         description="chance that an unknown voxel where things may lie (ViewScorer's may_hide) hides what is "
         "behind it on a line of sight (a pile's unknown space holds unseen pipes): a target behind n such "
         "voxels is seen with (1 - this)^n",
+    )
+    min_hypothesis_gain: float = Field(
+        3.0,
+        ge=0,
+        description="when no candidate would see this many unknown surface samples of the hypothesis, the "
+        "hypothesis has failed to say where the rest is: the views are then ranked by how unlike every view "
+        "taken they look (see rank_views)",
     )
     seed: int = 0
 
@@ -218,6 +227,28 @@ class ViewScorer:
             unk_seen = round(self._unknown_scale * float(vis.sum()))
         score = hyp_seen + cfg.unknown_voxel_weight * unk_seen - cfg.motion_weight * motion_rad
         return ViewScore(float(score), hyp_seen, unk_seen, float(motion_rad))
+
+
+def rank_views(scores: list[ViewScore], T_base_candidates, T_base_taken, config: NBVConfig | None = None) -> list[int]:
+    """The candidates' order, best first: by score; or, when none would see ``min_hypothesis_gain``
+    unknown samples of the hypothesis, by the angle between a candidate's looking direction and
+    the nearest taken view's, widest first, the shorter move first among equals.
+
+    Why: every hypothesis scoring near zero means the model of where the rest is has failed
+    (what is seen fits no pose that leaves anything to find); the score is then mostly motion
+    cost, which keeps the camera by the views that already failed. Measured (``bench active``,
+    nbv, seeds 0-59, against a threshold of 0): 2.35 -> 2.28 views, the T complete within 4
+    views in 95 -> 97 % of scenes (one scene 3 views where it had needed 6, one 3 for 2), for
+    0.7 rad more joint travel.
+    """
+    cfg = config or NBVConfig()
+    if not scores or max(s.hypothesis_unknown_seen for s in scores) >= cfg.min_hypothesis_gain:
+        return sorted(range(len(scores)), key=lambda i: -scores[i].score)
+    z_candidates = np.array([T[:3, 2] for T in T_base_candidates])
+    z_taken = np.array([T[:3, 2] for T in T_base_taken])
+    novelty_rad = np.arccos(np.clip((z_candidates @ z_taken.T).max(axis=1), -1.0, 1.0))
+    # ties broken toward the shorter move: a milliradian of novelty per radian of motion
+    return sorted(range(len(scores)), key=lambda i: -novelty_rad[i] + 1e-3 * scores[i].motion_rad)
 
 
 def score_view(

@@ -5,7 +5,7 @@ import pytest
 
 from perception.camera import Intrinsics
 from perception.views import look_at
-from planning.nbv import NBVConfig, cylinder_surface, score_view, views_around
+from planning.nbv import NBVConfig, ViewScore, cylinder_surface, rank_views, score_view, views_around
 from planning.occupancy import OccupancyGrid
 
 K = Intrinsics.preset("xtion")
@@ -102,3 +102,20 @@ def test_unknown_space_where_things_may_lie_makes_a_view_less_sure():
     unsure = ViewScorer(grid, K, pts, normals, cfg, may_hide=pile).score(T).hypothesis_unknown_seen
     # ~0.5 m of unknown (2 cm voxels) before the pipe: each sample is seen with 0.9^~25 (< 0.1)
     assert 0 < unsure < 0.1 * sure
+
+
+def test_views_rank_by_score_until_no_hypothesis_would_gain_then_by_how_new_they_look():
+    target = np.zeros(3)
+    taken = [look_at(np.array([0.6, 0.0, 0.4]), target)]
+    # the same view as the one taken, one 45 degrees round the target, one opposite
+    candidates = [look_at(np.array([0.6 * np.cos(a), 0.6 * np.sin(a), 0.4]), target) for a in (0.0, np.pi / 4, np.pi)]
+    cfg = NBVConfig(min_hypothesis_gain=3.0)
+
+    def scores(gains):  # the highest score where the view is nearest the one taken (least motion)
+        return [ViewScore(g - 0.5 * m, g, 0, m) for g, m in zip(gains, (0.1, 0.8, 2.0), strict=True)]
+
+    assert rank_views(scores([2.0, 4.0, 3.5]), candidates, taken, cfg) == [1, 2, 0]
+    # no view would see 3 unknown samples of the hypothesis: the most novel view first
+    assert rank_views(scores([2.9, 1.0, 0.0]), candidates, taken, cfg) == [2, 1, 0]
+    assert rank_views(scores([2.9, 1.0, 0.0]), candidates, taken, NBVConfig(min_hypothesis_gain=0.0)) == [0, 1, 2]
+    assert rank_views([], [], taken, cfg) == []
