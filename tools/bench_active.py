@@ -182,6 +182,8 @@ def _run_one(robot, seed: int, strategy: str, budget: int, goal: float, first, h
     cfg = ActiveConfig(
         strategy="nbv" if strategy == "oracle" else strategy, max_views=budget, completeness_goal=goal, seed=seed
     )
+    if strategy == "oracle":  # its gains are shares of the parts in sight, not samples: always rank by them
+        cfg = cfg.model_copy(update={"nbv": cfg.nbv.model_copy(update={"min_hypothesis_gain": 0.0})})
     result = loop(rig.robot, rig.arm, camera, X, template, workcell, cfg).run(pick=False)
     target = scene.objects[hidden.target_index].T_base_object
     found = (
