@@ -237,8 +237,8 @@ def rank_views(scores: list[ViewScore], T_base_candidates, T_base_taken, config:
     Why: every hypothesis scoring near zero means the model of where the rest is has failed
     (what is seen fits no pose that leaves anything to find); the score is then mostly motion
     cost, which keeps the camera by the views that already failed. Measured (``bench active``,
-    nbv, seeds 0-59, against a threshold of 0): 2.35 -> 2.28 views, the T complete within 4
-    views in 95 -> 97 % of scenes (one scene 3 views where it had needed 6, one 3 for 2), for
+    nbv, seeds 0-59, against a threshold of 0): 2.35 -> 2.28 views (seed 57: 6 -> 3, 34: never
+    -> 6, 8: 4 -> 3, 49: 2 -> 3), the T complete within 4 views in 95 -> 97 % of scenes, for
     0.7 rad more joint travel.
     """
     cfg = config or NBVConfig()
