@@ -3,8 +3,8 @@
 A template is made the way a scene is seen: the object model (a pipe fitting or a mesh file)
 is rendered alone, noise-free, from several views around it with the simulated camera, the
 fused cloud is parsed, and the cylinders found become the template graph, in the object's
-frame. Templates are cached on disk, keyed by a hash of the mesh, the views and the parse
-configuration.
+frame. Templates are cached on disk, keyed by a hash of the mesh, the views, the parse
+configuration and the source of :mod:`perception` (what renders and parses them).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import os
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +28,6 @@ from perception.parse_config import MatchConfig, ParseConfig
 
 __all__ = ["Template", "default_cache_dir", "detect", "template_from_mesh", "template_from_model", "template_from_name"]
 
-_TEMPLATE_VERSION = "3"  # bump when the way templates are made changes (invalidates caches)
 _RADIAL_NORMAL_DEG = 6.0  # template node inliers' median normal angle from radial (see _curved)
 _DENSITY_WINDOW_M = 0.01  # neighbourhood along a cylinder's axis in which its inliers are counted
 _DENSE_SHARE = 0.15  # a neighbourhood with less than this share of the median count is sparse
@@ -56,6 +56,20 @@ class Template:
     @classmethod
     def from_dict(cls, d: dict) -> Template:
         return cls(d["name"], CylinderGraph.from_dict(d["graph"]))
+
+
+@cache
+def source_digest(package_dir: Path) -> str:
+    """A hash of every ``.py`` file under ``package_dir``, by path and content.
+
+    Part of a template's cache key: a template made by other parsing code is another template
+    (a version to bump by hand was forgotten: a draft's templates, 4 mm shorter in the branch,
+    were read back by the benchmarks of the code after it).
+    """
+    h = hashlib.sha256()
+    for f in sorted(package_dir.rglob("*.py")):
+        h.update(f.relative_to(package_dir).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
 
 
 def default_cache_dir() -> Path:
@@ -117,7 +131,7 @@ def template_from_model(
     verts = np.asarray(model.vertices, np.float64)
     tris = np.asarray(model.triangles, np.int32)
     key = hashlib.sha256()
-    for part in (_TEMPLATE_VERSION, camera, str(views), cfg.model_dump_json()):
+    for part in (source_digest(Path(__file__).parent), camera, str(views), cfg.model_dump_json()):
         key.update(part.encode())
     key.update(verts.tobytes())
     key.update(tris.tobytes())
@@ -317,8 +331,6 @@ def detect(
         graphs.append((obj.id, CylinderGraph(tuple(nodes), obj.graph.edges)))
     check = None
     if viewpoint is not None and not one_sided:
-        from functools import cache
-
         from perception.visibility import views_of_cloud
 
         @cache

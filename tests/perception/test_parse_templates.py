@@ -134,3 +134,19 @@ def test_small_tee_is_found_in_a_noisy_view_and_not_on_a_straight_pipe():
     sm = parse_scene(pts, viewpoint=eye)
     assert any(abs(c.radius_m - 0.012) < 0.002 for c in sm.cylinders)  # the pipe is seen ...
     assert detect(template, sm) == []  # ... and is not a T
+
+
+def test_templates_made_by_other_code_are_cached_apart(tmp_path):
+    from perception.templates import source_digest
+
+    for name, text in (("a", "x = 1\n"), ("b", "x = 1\n"), ("c", "x = 2\n")):
+        (tmp_path / name / "sub").mkdir(parents=True)
+        (tmp_path / name / "sub" / "m.py").write_text(text)
+    assert source_digest(tmp_path / "a") == source_digest(tmp_path / "b") != source_digest(tmp_path / "c")
+    model = straight_pipe(radius_m=0.02, length_m=0.1)
+    template_from_model(model, cache_dir=tmp_path / "cache")
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr("perception.templates.source_digest", lambda _: "other code")
+        template_from_model(model, cache_dir=tmp_path / "cache")
+    template_from_model(model, cache_dir=tmp_path / "cache")  # the first one's, read back
+    assert len(list((tmp_path / "cache").iterdir())) == 2
