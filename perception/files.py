@@ -1,12 +1,14 @@
-"""Writing files that other processes may read, or write, at the same time (the caches)."""
+"""The caches' files: written whole however many processes write them, keyed by the code that made them."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
+from functools import cache
 from pathlib import Path
 
-__all__ = ["write_text_atomic"]
+__all__ = ["source_digest", "write_text_atomic"]
 
 
 def write_text_atomic(path: Path | str, text: str) -> None:
@@ -26,3 +28,17 @@ def write_text_atomic(path: Path | str, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+@cache
+def source_digest(package_dir: Path) -> str:
+    """A hash of every ``.py`` file under ``package_dir``, by path and content.
+
+    Part of a cache key: what other code made is another result (a version to bump by hand was
+    forgotten: a draft's templates, 4 mm shorter in the branch, were read back by the benchmarks
+    of the code after it).
+    """
+    h = hashlib.sha256()
+    for f in sorted(Path(package_dir).rglob("*.py")):
+        h.update(f.relative_to(package_dir).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()

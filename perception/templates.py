@@ -15,12 +15,12 @@ import os
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cache
 from pathlib import Path
 
 import numpy as np
 
 from perception.errors import TemplateError
+from perception.files import source_digest
 from perception.graph import CylinderGraph, Node
 from perception.matching import Detection, match_objects
 from perception.parse import SceneModel, parse_scene
@@ -56,20 +56,6 @@ class Template:
     @classmethod
     def from_dict(cls, d: dict) -> Template:
         return cls(d["name"], CylinderGraph.from_dict(d["graph"]))
-
-
-@cache
-def source_digest(package_dir: Path) -> str:
-    """A hash of every ``.py`` file under ``package_dir``, by path and content.
-
-    Part of a template's cache key: a template made by other parsing code is another template
-    (a version to bump by hand was forgotten: a draft's templates, 4 mm shorter in the branch,
-    were read back by the benchmarks of the code after it).
-    """
-    h = hashlib.sha256()
-    for f in sorted(package_dir.rglob("*.py")):
-        h.update(f.relative_to(package_dir).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
-    return h.hexdigest()
 
 
 def default_cache_dir() -> Path:
@@ -331,6 +317,8 @@ def detect(
         graphs.append((obj.id, CylinderGraph(tuple(nodes), obj.graph.edges)))
     check = None
     if viewpoint is not None and not one_sided:
+        from functools import cache
+
         from perception.visibility import views_of_cloud
 
         @cache

@@ -12,8 +12,6 @@ from pathlib import Path
 
 import numpy as np
 
-_CALIBRATION_VERSION = "1"  # bump when the board calibration changes (a cached one is then made again)
-
 DEG = math.pi / 180.0
 
 # The T that the simulated loop picks, and `pick`'s default template: thin enough for the Cyton's
@@ -257,6 +255,17 @@ def _numbers(value) -> np.ndarray:
         return np.full(1, np.nan)
 
 
+def code_digest() -> str:
+    """A hash of the project's source: every package a simulated calibration runs through."""
+    import hashlib
+
+    from perception.files import source_digest
+
+    root = Path(__file__).resolve().parents[1]
+    parts = (source_digest(root / name) for name in ("robot", "perception", "estimation", "tools"))
+    return hashlib.sha256("".join(parts).encode()).hexdigest()
+
+
 def calibration_cache_dir() -> Path:
     """``$ACTIVEPICK_CACHE/calibration`` or ``~/.cache/activepick/calibration``."""
     import os
@@ -277,14 +286,14 @@ def rig_calibration(
     """This rig's board calibration: read from ``cache_dir`` when an earlier run saved it, else made.
 
     The simulated rig's hand-eye and joint errors are drawn from its seed, so the cache is keyed
-    by the robot, the rig's seed, the board views and their seed, and the calibration's version
-    (``_CALIBRATION_VERSION``); a real rig would key it by the camera's mounting instead.
+    by the robot, the rig's seed, the board views and their seed, and the code that simulates
+    and calibrates (:func:`code_digest`); a real rig would key it by the camera's mounting instead.
     ``cache_dir`` None: always calibrate, save nothing; ``reuse`` False: calibrate and overwrite
     the saved one.
     """
     import json
 
-    key = f"sim-{rig.robot.name}-seed{rig.seed}-views{views}-calib{seed}-v{_CALIBRATION_VERSION}.json"
+    key = f"sim-{rig.robot.name}-seed{rig.seed}-views{views}-calib{seed}-{code_digest()[:12]}.json"
     path = None if cache_dir is None else Path(cache_dir) / key
     if reuse and path is not None and path.is_file():
         return load_calibration(path, source="cache")

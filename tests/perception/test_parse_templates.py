@@ -137,7 +137,7 @@ def test_small_tee_is_found_in_a_noisy_view_and_not_on_a_straight_pipe():
 
 
 def test_templates_made_by_other_code_are_cached_apart(tmp_path):
-    from perception.templates import source_digest
+    from perception.files import source_digest
 
     for name, text in (("a", "x = 1\n"), ("b", "x = 1\n"), ("c", "x = 2\n")):
         (tmp_path / name / "sub").mkdir(parents=True)

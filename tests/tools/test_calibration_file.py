@@ -83,8 +83,8 @@ def test_the_rig_is_calibrated_once_then_read_from_the_cache(tmp_path, monkeypat
     # another rig (another seed: another true hand-eye) is not served this one's calibration
     with pytest.raises(AssertionError, match="calibrated again"):
         rig_calibration(make_rig(5), tmp_path / "rec3", tmp_path / "cache", views=6, seed=4)
-    # nor one made by another version of the calibration
-    monkeypatch.setattr(tools.rig, "_CALIBRATION_VERSION", "next")
+    # nor one made by other code
+    monkeypatch.setattr(tools.rig, "code_digest", lambda: "other code")
     with pytest.raises(AssertionError, match="calibrated again"):
         rig_calibration(make_rig(4), tmp_path / "rec4", tmp_path / "cache", views=6, seed=4)
 
