@@ -168,6 +168,7 @@ def _completable(robot, seed: int, first, scene, target_index: int, min_part_vis
 def _run_one(robot, seed: int, strategy: str, budget: int, goal: float, first, hidden, template) -> dict:
     from perception.sim.noise import NoiseConfig
     from planning.active import ActiveConfig, ActivePerception
+    from planning.nbv import NBVConfig
     from tools.rig import make_rig, workcell_of
     from tools.scan import perturbed_pose
 
@@ -178,12 +179,16 @@ def _run_one(robot, seed: int, strategy: str, budget: int, goal: float, first, h
         rig.camera(scene.meshes(), noise=NoiseConfig(model="blensor", sigma_px=0.1)), scene, hidden.target_index
     )
     workcell = workcell_of(scene)
-    loop = _oracle_loop(camera) if strategy == "oracle" else ActivePerception
+    oracle = strategy == "oracle"
+    loop = _oracle_loop(camera) if oracle else ActivePerception
     cfg = ActiveConfig(
-        strategy="nbv" if strategy == "oracle" else strategy, max_views=budget, completeness_goal=goal, seed=seed
+        strategy="nbv" if oracle else strategy,
+        max_views=budget,
+        completeness_goal=goal,
+        seed=seed,
+        # the oracle's gains are shares of the parts in sight, not samples: it always ranks by them
+        nbv=NBVConfig(min_hypothesis_gain=0.0) if oracle else NBVConfig(),
     )
-    if strategy == "oracle":  # its gains are shares of the parts in sight, not samples: always rank by them
-        cfg = cfg.model_copy(update={"nbv": cfg.nbv.model_copy(update={"min_hypothesis_gain": 0.0})})
     result = loop(rig.robot, rig.arm, camera, X, template, workcell, cfg).run(pick=False)
     target = scene.objects[hidden.target_index].T_base_object
     found = (
