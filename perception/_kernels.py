@@ -18,7 +18,3 @@ def dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out += a[:, 2:3] * b[:, 2]
     return out
 
-
-def gram(j: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
-    """J^T diag(w) J of a tall (N, K) matrix, by einsum (no BLAS)."""
-    return np.einsum("ni,nj->ij", j if w is None else j * w[:, None], j)

@@ -11,11 +11,12 @@ circle. Several cylinders are taken out of one cluster in turn.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from perception._kernels import dot3, gram
+from perception._kernels import dot3
 from perception.filters import normal_turn
 
 __all__ = [
@@ -71,11 +72,15 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def perpendicular_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors completing ``axis`` to a right-handed orthonormal frame."""
-    a = axis / np.linalg.norm(axis)
-    helper = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = _cross(a, helper)
-    e1 /= np.linalg.norm(e1)
-    return e1, _cross(a, e1)
+    # in Python floats: called per refinement step, where numpy's 3-vector calls cost 10x this
+    x, y, z = (float(v) for v in axis)
+    n = math.sqrt(x * x + y * y + z * z)
+    x, y, z = x / n, y / n, z / n
+    # e1 = a x helper, helper the x axis unless a is near it, then the y axis
+    e1 = (0.0, z, -y) if abs(x) < 0.9 else (-z, 0.0, x)
+    m = math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
+    u, v, w = e1[0] / m, e1[1] / m, e1[2] / m
+    return np.array([u, v, w]), np.array([y * w - z * v, z * u - x * w, x * v - y * u])
 
 
 def point_line_distance(points: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np.ndarray:
@@ -417,43 +422,48 @@ def refine_cylinder(
     a = np.asarray(axis, float) / np.linalg.norm(axis)
     r = float(radius)
     r0 = max(r, 1e-3)
+    # coordinates as rows (3, N): the per-point arithmetic below then runs on contiguous arrays,
+    # 2-5x faster than on the columns of (N, 3) at these sizes
+    p_rows = np.ascontiguousarray(np.asarray(points, float).T)
+    v_rows = None if rays is None else np.ascontiguousarray(np.asarray(rays, float).T)
     w_all = np.ones(len(points)) if weights is None else np.asarray(weights, float)
     use = slice(None)  # the points the last step used (all, without rays)
     for _ in range(iterations):
         e1, e2 = perpendicular_basis(a)
         frame = np.array([e1, e2, a])
-        # points - c in the frame (e1, e2, a): for a few thousand points one BLAS call (single-
-        # threaded at that size) is 5x faster than dot3's broadcasts
-        w = points @ frame.T - frame @ c
+        w = frame @ p_rows - (frame @ c)[:, None]  # points - c in the frame (e1, e2, a)
         v = None
-        if rays is not None:
-            v = rays @ frame.T
+        if v_rows is not None:
+            v = frame @ v_rows
             # near the silhouette a ray grazes the surface: its residual is ill-conditioned and
             # would dominate the fit, so those points are left out. They are chosen by their
             # offset across the ray (|(p - c) . (a x v)| / r), which depth noise does not change:
             # choosing by the noisy incidence angle would bias the fit again.
-            across = np.abs(w[:, 0] * v[:, 1] - w[:, 1] * v[:, 0])
-            use = across < max_lateral * r * np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2)
+            across = np.abs(w[0] * v[1] - w[1] * v[0])
+            use = across < max_lateral * r * np.sqrt(v[0] * v[0] + v[1] * v[1])
             if use.sum() < 10:
                 use[:] = True
-            w, v = w[use], v[use]
+            w, v = w[:, use], v[:, use]
         res, J = _residuals_and_jacobian(w, v, r)
         # Cauchy weights: redescending, so points of a neighbouring surface inside the band stop
         # pulling once they are clearly off (Huber's would keep pulling)
-        wt = w_all[use] / (1.0 + (res / loss_scale_m) ** 2)
-        H, g = gram(J, wt), np.einsum("ni,n->i", J, wt * res)
-        try:  # Levenberg-Marquardt damping keeps a badly conditioned fit from running off
-            step = -np.linalg.solve(H + 1e-3 * np.diag(np.diag(H)) + 1e-12 * np.eye(5), g)
+        jw = J * (w_all[use] / (1.0 + (res / loss_scale_m) ** 2))
+        H, g = jw @ J.T, jw @ res
+        H.flat[::6] *= 1.0 + 1e-3  # Levenberg-Marquardt damping keeps a badly conditioned fit
+        H.flat[::6] += 1e-12  # from running off
+        try:
+            step = np.linalg.solve(H, -g).tolist()
         except np.linalg.LinAlgError:
             break
         # at most a fifth of the radius per iteration for offsets and radius, ~6 deg of tilt
-        scale = max(np.abs(step[[0, 1, 4]]).max() / (0.2 * r0), np.abs(step[2:4]).max() / 0.1, 1.0)
-        step = step / scale
-        c = c + step[0] * e1 + step[1] * e2
-        a = a + step[2] * e1 + step[3] * e2
-        a /= np.linalg.norm(a)
-        r += step[4]
-        if np.abs(step).max() < 1e-6:
+        s0, s1, s2, s3, s4 = step
+        scale = max(max(abs(s0), abs(s1), abs(s4)) / (0.2 * r0), max(abs(s2), abs(s3)) / 0.1, 1.0)
+        s0, s1, s2, s3, s4 = (x / scale for x in step)
+        c = c + s0 * e1 + s1 * e2
+        a = a + s2 * e1 + s3 * e2
+        a /= math.sqrt(a @ a)
+        r += s4
+        if max(abs(s0), abs(s1), abs(s2), abs(s3), abs(s4)) < 1e-6:
             break
     res = _residuals(points[use], None if rays is None else rays[use], c, a, r)
     core = np.abs(res) < 3.0 * loss_scale_m
@@ -462,21 +472,20 @@ def refine_cylinder(
 
 
 def _residuals_and_jacobian(w, v, r):
-    """Residuals of a cylinder of radius ``r`` and their (N, 5) Jacobian, analytic.
+    """Residuals of a cylinder of radius ``r`` and their (5, N) Jacobian, analytic.
 
-    ``w`` (N, 3): the points relative to a point on the axis, in the frame (e1, e2, axis); ``v``:
+    ``w`` (3, N): the points relative to a point on the axis, in the frame (e1, e2, axis); ``v``:
     their unit rays in the same frame (None: radial residuals). The parameters are those of
     :func:`refine_cylinder`'s step: the axis point moved along e1 and e2, the axis tilted toward
     e1 and e2, the radius. A ray's residual is (B + sqrt(D)) / A with A = |v_perp|^2,
-    B = w_perp . v_perp, D = B^2 - A (|w_perp|^2 - r^2) (see :func:`_ray_residuals`).
+    B = w_perp . v_perp, D = B^2 - A C, C = |w_perp|^2 - r^2 (see :func:`_ray_residuals`).
     """
-    w1, w2, wa = w[:, 0], w[:, 1], w[:, 2]
+    w1, w2, wa = w
     if v is None:
         d = np.sqrt(w1 * w1 + w2 * w2)
-        inv = 1.0 / np.maximum(d, 1e-12)
-        J = np.column_stack([-w1 * inv, -w2 * inv, -wa * w1 * inv, -wa * w2 * inv, -np.ones(len(w))])
-        return d - r, J
-    v1, v2, va = v[:, 0], v[:, 1], v[:, 2]
+        u1, u2 = w1 / -np.maximum(d, 1e-12), w2 / -np.maximum(d, 1e-12)
+        return d - r, np.array([u1, u2, wa * u1, wa * u2, np.full(len(d), -1.0)])
+    v1, v2, va = v
     A = np.maximum(v1 * v1 + v2 * v2, 1e-12)
     B = w1 * v1 + w2 * v2
     C = w1 * w1 + w2 * w2 - r * r
@@ -484,14 +493,14 @@ def _residuals_and_jacobian(w, v, r):
     hit = D > 0.0  # rays that miss are measured to their closest approach (sqrt(D) = 0)
     sD = np.sqrt(np.where(hit, D, 0.0))
     res = (B + sD) / A
-    zero = np.zeros(len(w))
-    dA = np.stack([zero, zero, -2 * va * v1, -2 * va * v2, zero])
-    dB = np.stack([-v1, -v2, -wa * v1 - va * w1, -wa * v2 - va * w2, zero])
-    dC = np.stack([-2 * w1, -2 * w2, -2 * wa * w1, -2 * wa * w2, np.full(len(w), -2 * r)])
-    dD = 2 * B * dB - A * dC - C * dA
-    half_inv_sD = np.where(hit, 0.5 / np.where(hit, sD, 1.0), 0.0)
-    J = (dB + dD * half_inv_sD - res * dA) / A
-    return res, J.T
+    q = np.where(hit, 1.0 / np.where(hit, sD, 1.0), 0.0)  # d sqrt(D) = q dD / 2
+    # an axis offset moves B by -v and C by -2 w (A stays); a tilt toward e_k moves B, C and A by
+    # wa times an offset's change plus va times (-w_k, 0, -2 v_k); the radius moves D by 2 A r
+    p = (1.0 + q * B) / A
+    j1, j2 = q * w1 - p * v1, q * w2 - p * v2
+    s = (q * C + 2.0 * res) / A
+    t1, t2 = wa * j1 + va * (s * v1 - p * w1), wa * j2 + va * (s * v2 - p * w2)
+    return res, np.array([j1, j2, t1, t2, q * r])
 
 
 def _residuals(points, rays, c, a, r):

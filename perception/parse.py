@@ -23,7 +23,7 @@ from perception.cylinders import (
     refit_at_junctions,
 )
 from perception.errors import CloudError
-from perception.filters import as_points, estimate_noise, estimate_normals, voxel_downsample
+from perception.filters import estimate_noise, estimate_normals, voxel_downsample
 from perception.graph import CylinderGraph, Node, build_graph
 from perception.matching import Detection
 from perception.parse_config import ParseConfig
@@ -131,16 +131,6 @@ class SceneModel:
             "detections": [d.to_dict() for d in self.detections],
             "timings_s": dict(self.timings_s),
         }
-
-
-def _per_point_rays(points: np.ndarray, viewpoint: np.ndarray | None) -> np.ndarray | None:
-    if viewpoint is None:
-        return None
-    vp = np.asarray(viewpoint, float)
-    if vp.shape not in ((3,), points.shape):
-        raise CloudError(f"viewpoint must be (3,) or (N, 3) like the points {points.shape}; got {vp.shape}")
-    u = points - vp
-    return u / np.maximum(np.linalg.norm(u, axis=1), 1e-12)[:, None]
 
 
 def _cell_means(values: np.ndarray, cell: np.ndarray, n: int) -> np.ndarray:
@@ -269,21 +259,22 @@ def parse_scene(
     raw = np.asarray(points, dtype=np.float64)
     if raw.ndim != 2 or raw.shape[1] != 3:
         raise CloudError(f"points must be an (N, 3) array, got shape {raw.shape}")
-    used = np.isfinite(raw).all(axis=1)  # the input points the stages work on
     vp = None if viewpoint is None else np.asarray(viewpoint, float)
-    if vp is not None and vp.ndim == 2 and vp.shape != raw.shape:
-        raise CloudError(f"per-point viewpoint must be {raw.shape} like the points; got {vp.shape}")
-    if vp is not None and cfg.voxel.max_range_m is not None:
-        origin = vp[used] if vp.ndim == 2 else vp
-        used[used] = np.linalg.norm(raw[used] - origin, axis=1) <= cfg.voxel.max_range_m
-    pts = as_points(raw[used])
-    if vp is not None and vp.ndim == 2:
-        vp = vp[used]
+    if vp is not None and vp.shape not in ((3,), raw.shape):
+        raise CloudError(f"viewpoint must be (3,) or (N, 3) like the points {raw.shape}; got {vp.shape}")
+    used = np.isfinite(raw).all(axis=1)  # the input points the stages work on
+    pts, rays_in = raw[used], None
+    if vp is not None:
+        rays_in = pts - (vp[used] if vp.ndim == 2 else vp)  # sensor to point
+        dist = np.sqrt(np.einsum("ij,ij->i", rays_in, rays_in))
+        if cfg.voxel.max_range_m is not None and not (near := dist <= cfg.voxel.max_range_m).all():
+            used[used] = near
+            pts, rays_in, dist = pts[near], rays_in[near], dist[near]
+        rays_in /= np.maximum(dist, 1e-12)[:, None]
 
     t = time.perf_counter()
     vox, inverse = voxel_downsample(pts, cfg.voxel.voxel_m)
     counts = np.bincount(inverse, minlength=len(vox)).astype(np.float64)
-    rays_in = _per_point_rays(pts, vp)
     rays = None
     if rays_in is not None:
         rays = np.column_stack(

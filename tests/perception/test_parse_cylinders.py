@@ -107,7 +107,7 @@ def test_the_refinements_jacobian_is_the_derivative_of_its_residuals(with_rays):
     else:
         w, v = (pts - c) @ frame.T, None
         f = lambda c_, a_, r_: _radial_residuals(pts, c_, a_, r_)  # noqa: E731
-    res, J = _residuals_and_jacobian(w, v, r)
+    res, J = _residuals_and_jacobian(w.T, None if v is None else v.T, r)
     np.testing.assert_allclose(res, f(c, a, r), atol=1e-12)
     h = 1e-7
     for k, (dc, da, dr) in enumerate([(e1, 0, 0), (e2, 0, 0), (0, e1, 0), (0, e2, 0), (0, 0, 1.0)]):
@@ -115,7 +115,7 @@ def test_the_refinements_jacobian_is_the_derivative_of_its_residuals(with_rays):
         plus = f(c + h * np.asarray(dc), ap / np.linalg.norm(ap), r + h * dr)
         minus = f(c - h * np.asarray(dc), am / np.linalg.norm(am), r - h * dr)
         # central differences: exact to ~1e-8 relative at this step
-        np.testing.assert_allclose(J[:, k], (plus - minus) / (2 * h), rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(J[k], (plus - minus) / (2 * h), rtol=1e-5, atol=1e-5)
 
 
 def test_ray_residuals_remove_the_radius_shrinkage_of_depth_noise():
