@@ -23,7 +23,7 @@ from perception.cylinders import (
     refit_at_junctions,
 )
 from perception.errors import CloudError
-from perception.filters import estimate_noise, estimate_normals, voxel_downsample
+from perception.filters import estimate_noise, estimate_normals, finite_rows, voxel_downsample
 from perception.graph import CylinderGraph, Node, build_graph
 from perception.matching import Detection
 from perception.parse_config import ParseConfig
@@ -262,7 +262,7 @@ def parse_scene(
     vp = None if viewpoint is None else np.asarray(viewpoint, float)
     if vp is not None and vp.shape not in ((3,), raw.shape):
         raise CloudError(f"viewpoint must be (3,) or (N, 3) like the points {raw.shape}; got {vp.shape}")
-    used = np.isfinite(raw).all(axis=1)  # the input points the stages work on
+    used = finite_rows(raw)  # the input points the stages work on
     pts, rays_in = raw[used], None
     if vp is not None:
         rays_in = pts - (vp[used] if vp.ndim == 2 else vp)  # sensor to point
