@@ -58,18 +58,6 @@ class CylinderFit:
     rms_m: float
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of 3-vectors (rows broadcast), without np.cross's per-call overhead."""
-    return np.stack(
-        [
-            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
-        ],
-        axis=-1,
-    )
-
-
 def perpendicular_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors completing ``axis`` to a right-handed orthonormal frame."""
     # in Python floats: called per refinement step, where numpy's 3-vector calls cost 10x this
@@ -483,7 +471,8 @@ def _residuals_and_jacobian(w, v, r):
     w1, w2, wa = w
     if v is None:
         d = np.sqrt(w1 * w1 + w2 * w2)
-        u1, u2 = w1 / -np.maximum(d, 1e-12), w2 / -np.maximum(d, 1e-12)
+        neg_d = -np.maximum(d, 1e-12)
+        u1, u2 = w1 / neg_d, w2 / neg_d
         return d - r, np.array([u1, u2, wa * u1, wa * u2, np.full(len(d), -1.0)])
     v1, v2, va = v
     A = np.maximum(v1 * v1 + v2 * v2, 1e-12)

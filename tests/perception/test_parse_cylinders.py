@@ -87,6 +87,18 @@ def test_fit_at_1mm_noise_within_1mm_radius_and_half_degree(radius):
     assert np.linalg.norm(f.center - [0.0, 0.0, 0.9]) < 0.005  # middle of the extent, on the axis
 
 
+def test_the_perpendicular_basis_completes_any_axis_to_a_right_handed_frame():
+    # random directions, lengths and the two helper cases (|x| below and above 0.9 of the unit axis)
+    rng = np.random.default_rng(0)
+    axes = [*rng.normal(size=(50, 3)) * rng.uniform(0.1, 10, (50, 1)), [3.0, 0, 0], [0.9, 0.43, 0.0], [0, 0, -2.0]]
+    for axis in axes:
+        a = np.asarray(axis) / np.linalg.norm(axis)
+        e1, e2 = perpendicular_basis(np.asarray(axis))
+        frame = np.array([e1, e2, a])
+        np.testing.assert_allclose(frame @ frame.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(frame) == pytest.approx(1.0, abs=1e-12)
+
+
 @pytest.mark.parametrize("with_rays", [True, False])
 def test_the_refinements_jacobian_is_the_derivative_of_its_residuals(with_rays):
     # the step's parameters: axis point moved along e1, e2; axis tilted toward e1, e2; radius
