@@ -1144,19 +1144,26 @@ def refit_at_junctions(
 ) -> list[CylinderFit]:
     """Each cylinder of a junction refitted without the points inside its partner's volume.
 
-    At an elbow's bend or a T's or cross's crossing the other part's surface (its wall emerging
-    from this one, the end cap closing the bend, tangent to this wall along a line) passes both
-    the inlier band and the normal check of this cylinder for a centimetre or two, and being at
-    one end tilts the axis toward the other part (measured on the bench's elbows: 1-3 degrees,
-    0.3 on the true surface alone). Once both parts are found, a point within the partner's
-    radius plus ``band_m`` (the inlier band: its surface with the noise) of its axis, inside its
-    extent (and up to its radius beyond the junction), is no evidence for this one; this one's own
-    wall there is mostly hidden inside the partner anyway. Each part is refitted without those
-    points, and the refit is kept only when they lie significantly outside its refitted surface,
-    in front of it as the camera sees it: the partner's wall does, this one's own wall does not,
-    and then the points left out were evidence, not contamination. The refit starts from the
-    current fit, and keeps the inliers and the acceptance that the extraction gave; it is kept
-    when at least ``min_inliers`` points remain outside and its radius stays in range.
+    At an elbow's bend or a T's or cross's crossing the other part's surface (its wall emerging from
+    this one, the end cap closing the bend, tangent to this wall along a line) passes both the
+    inlier band and the normal check of this cylinder for a centimetre or two, and being at one end
+    tilts the axis toward the other part (measured on the bench's elbows: 1-3 degrees, 0.3 on the
+    true surface alone). Once both parts are found, a point within the partner's radius plus
+    ``band_m`` (the inlier band: its surface with the noise) of its axis, inside its extent (and up
+    to its radius beyond the junction), and on the partner's side of the mitre planes, is no
+    evidence for this one. Two cylinders of one radius whose axes meet intersect in the two planes
+    that bisect their axes (Steinmetz): past them this one's wall is inside the partner, hidden, and
+    the partner's outside; short of them this one's wall is its own, inside the partner's band or
+    not. (Leaving out the whole band instead took that wall too: ``bench perception``'s elbow arms'
+    axis p90 0.69 / 1.54 / 1.44 / 2.58 degrees at 0.1 / 0.16 / 0.19 / 0.3 px, with the planes 0.36 /
+    0.69 / 0.95 / 1.86; 0.01 -> 0.09 noise-free. A T's run seen on both flanks loses its wall across
+    from the branch too, where the branch's reach behind the junction takes it: refits that stay
+    within 0.2 degree.) Each part is refitted without those points, and the refit is kept only when
+    they lie significantly outside its refitted surface, in front of it as the camera sees it: the
+    partner's wall does, this one's own wall does not, and then the points left out were evidence,
+    not contamination. The refit starts from the current fit, and keeps the inliers and the
+    acceptance that the extraction gave; it is kept when at least ``min_inliers`` points remain
+    outside and its radius stays in range.
 
     Args:
         fits: accepted cylinders; inliers index ``points``.
@@ -1187,7 +1194,12 @@ def refit_at_junctions(
             hi = max(0.5 * g.length_m, tj + g.radius_m) + band_m
             t = (p - g.center) @ g.axis
             d = point_line_distance(p, g.center, g.axis)
-            inside |= (d < g.radius_m + band_m) & (t >= lo) & (t <= hi)
+            # the partner's side of the mitre planes: from the junction, farther along its axis
+            # than along this one's
+            ti = (b * (w @ g.axis) - w @ f.axis) / den
+            o = 0.5 * (f.center + ti * f.axis + g.center + tj * g.axis)
+            beyond = np.abs((p - o) @ f.axis) < np.abs((p - o) @ g.axis)
+            inside |= (d < g.radius_m + band_m) & (t >= lo) & (t <= hi) & beyond
         keep = f.inliers[~inside]
         if len(keep) < min_inliers or not inside.any():
             continue

@@ -380,13 +380,16 @@ def test_junction_refit_cuts_the_partner_out_of_a_run_not_off_a_branch():
     assert out[1] is fits[1]
 
 
-def test_junction_refit_leaves_a_run_whose_points_at_the_junction_are_its_own():
-    """A T's run fitted on its own wall alone: the points inside the branch's volume lie on it, so
-    leaving them out would only lose evidence, and the fit stands (on a fat elbow's arm, refitting
-    without the partner's volume turned the axis 0.5 -> 2.9 degrees at 0.3 px)."""
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_junction_refit_keeps_a_run_fitted_on_its_own_wall_where_it_was(seed):
+    """A T's run, seen all round, fitted on its own wall alone: past the mitre planes only its wall
+    across from the branch lies in the branch's reach (a radius behind the junction, where an
+    elbow's arm closes its bend). Without it the refit, kept on 7 of seeds 1-8, stays where the
+    fit was: 0.02-0.19 degree, 0.07 mm (on a fat elbow's arm, refitting without the partner's
+    whole volume had turned the axis 0.5 -> 2.9 degrees at 0.3 px)."""
     from perception.cylinders import CylinderFit, refit_at_junctions
 
-    rng = np.random.default_rng(1)
+    rng = np.random.default_rng(seed)
     r = 0.025
     x, y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
     phi, t = rng.uniform(0, 2 * np.pi, 3000), rng.uniform(-0.11, 0.11, 3000)
@@ -403,7 +406,45 @@ def test_junction_refit_leaves_a_run_whose_points_at_the_junction_are_its_own():
     ]
     kw = dict(band_m=0.005, loss_scale_m=0.005, min_inliers=40, radius_min_m=0.008, radius_max_m=0.1)
     out = refit_at_junctions(fits, points, [(0, 1)], rng=np.random.default_rng(0), **kw)
-    assert out[0] is fits[0]
+    assert _angle_deg(out[0].axis, x) < 0.25
+    assert abs(out[0].radius_m - r) < 2e-4 and np.linalg.norm(out[0].center) < 5e-4
+
+
+def test_junction_refit_leaves_out_the_partners_wall_past_the_mitre_planes_only():
+    """A fat elbow seen from above, noise as at 0.3 px: an arm fitted with the other arm's wall
+    near the corner (inside its wide band) leans toward it. The points past the mitre planes are
+    the other arm's, and the refit without them is kept; the arm's own wall near the corner,
+    inside the partner's band, stays evidence (leaving out the partner's whole band took it too,
+    and the refit on the rest kept a 1.7-degree lean)."""
+    from perception.cylinders import CylinderFit, _inliers, point_line_distance, refit_at_junctions
+
+    rng = np.random.default_rng(3)
+    r, arm, band = 0.04, 0.09, 0.012
+    x, y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+
+    def wall(axis, other, n):
+        """The visible (upper) wall of one arm, from r behind the corner to its end, outside the other."""
+        phi, t = rng.uniform(0.15, np.pi - 0.15, n), rng.uniform(-r, arm, n)
+        e = np.cross([0, 0, 1.0], axis)
+        p = t[:, None] * axis + r * (np.cos(phi)[:, None] * e + np.sin(phi)[:, None] * np.array([0, 0, 1.0]))
+        return p[point_line_distance(p, np.zeros(3), other) > r]
+
+    points = np.vstack([wall(x, y, 4000), wall(y, x, 4000)])
+    points[:, 2] += 0.004 * rng.standard_normal(len(points))  # depth noise along the (vertical) rays
+    rays = np.tile([0.0, 0.0, -1.0], (len(points), 1))
+    normals = points * [0, 1.0, 1.0]  # the first arm's radial directions pass its normal check
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    lean = np.array([np.cos(np.radians(2)), np.sin(np.radians(2)), 0.0])
+    c0 = 0.5 * (arm - r) * x
+    took = np.flatnonzero(_inliers(points, normals, c0, lean, r, band, 0.0, rays)[0] & (points @ x > -r))
+    assert (points[took] @ y > r).sum() > 100  # the other arm's wall is in the first one's band
+    fits = [
+        CylinderFit(c0, lean, r, arm + r, took, 180.0, 0.0),
+        CylinderFit(0.5 * (arm - r) * y, y, r, arm + r, np.flatnonzero(points @ y > r), 180.0, 0.0),
+    ]
+    kw = dict(band_m=band, loss_scale_m=band, min_inliers=40, radius_min_m=0.008, radius_max_m=0.1)
+    out = refit_at_junctions(fits, points, [(0, 1)], rng=np.random.default_rng(0), rays=rays, **kw)
+    assert _angle_deg(out[0].axis, x) < 0.5 and abs(out[0].radius_m - r) < 0.002
 
 
 def test_points_on_the_side_of_a_cylinder_its_sensor_could_not_see_are_not_its_inliers():
