@@ -1142,7 +1142,8 @@ def refit_at_junctions(
     rays: np.ndarray | None = None,
     weights: np.ndarray | None = None,
 ) -> list[CylinderFit]:
-    """Each cylinder of a junction refitted without the points inside its partner's volume.
+    """Each cylinder of a junction refitted without its partner's points (inside the partner's
+    volume, past the mitre planes).
 
     At an elbow's bend or a T's or cross's crossing the other part's surface (its wall emerging from
     this one, the end cap closing the bend, tangent to this wall along a line) passes both the
@@ -1188,6 +1189,7 @@ def refit_at_junctions(
             w, b = f.center - g.center, float(f.axis @ g.axis)
             den = max(1.0 - b * b, 1e-9)
             tj = (w @ g.axis - b * (w @ f.axis)) / den
+            ti = (b * (w @ g.axis) - w @ f.axis) / den
             # the partner's volume reaches the junction and its radius beyond: a part fitted
             # short of the bend still closes it
             lo = min(-0.5 * g.length_m, tj - g.radius_m) - band_m
@@ -1196,7 +1198,6 @@ def refit_at_junctions(
             d = point_line_distance(p, g.center, g.axis)
             # the partner's side of the mitre planes: from the junction, farther along its axis
             # than along this one's
-            ti = (b * (w @ g.axis) - w @ f.axis) / den
             o = 0.5 * (f.center + ti * f.axis + g.center + tj * g.axis)
             beyond = np.abs((p - o) @ f.axis) < np.abs((p - o) @ g.axis)
             inside |= (d < g.radius_m + band_m) & (t >= lo) & (t <= hi) & beyond
