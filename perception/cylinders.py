@@ -23,6 +23,7 @@ __all__ = [
     "CylinderFit",
     "arc_coverage_deg",
     "arc_supported",
+    "closest_offsets",
     "cylinder_hypotheses",
     "extract_cylinders",
     "merge_collinear",
@@ -69,6 +70,13 @@ def perpendicular_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     m = math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
     u, v, w = e1[0] / m, e1[1] / m, e1[2] / m
     return np.array([u, v, w]), np.array([y * w - z * v, z * u - x * w, x * v - y * u])
+
+
+def closest_offsets(c1: np.ndarray, a1: np.ndarray, c2: np.ndarray, a2: np.ndarray) -> tuple[float, float]:
+    """Where two lines (points ``c``, unit axes ``a``) pass closest: the offset along each from its point."""
+    w, b = c2 - c1, float(a1 @ a2)
+    den = max(1.0 - b * b, 1e-9)  # parallel lines: any pair of points, taken far off
+    return (w @ a1 - b * (w @ a2)) / den, (b * (w @ a1) - w @ a2) / den
 
 
 def point_line_distance(points: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np.ndarray:
@@ -1185,11 +1193,7 @@ def refit_at_junctions(
         inside = np.zeros(len(p), bool)
         for j in js:
             g = fits[j]
-            # the junction: where the axes pass closest, as offsets along each from its centre
-            w, b = f.center - g.center, float(f.axis @ g.axis)
-            den = max(1.0 - b * b, 1e-9)
-            tj = (w @ g.axis - b * (w @ f.axis)) / den
-            ti = (b * (w @ g.axis) - w @ f.axis) / den
+            ti, tj = closest_offsets(f.center, f.axis, g.center, g.axis)  # the junction
             # the partner's volume reaches the junction and its radius beyond: a part fitted
             # short of the bend still closes it
             lo = min(-0.5 * g.length_m, tj - g.radius_m) - band_m

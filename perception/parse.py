@@ -16,6 +16,7 @@ import numpy as np
 from perception.clusters import euclidean_clusters
 from perception.cylinders import (
     arc_supported,
+    closest_offsets,
     extract_cylinders,
     merge_collinear,
     narrow_duplicates,
@@ -151,13 +152,9 @@ def _junctions(fits, gap_m: float, reach_m: float) -> list[tuple[int, int]]:
             nn = float(np.linalg.norm(n))
             if nn < np.sin(np.radians(30.0)):
                 continue
-            w = g.center - f.center
-            if abs(w @ n) / nn > gap_m:  # distance between the axis lines
+            if abs((g.center - f.center) @ n) / nn > gap_m:  # distance between the axis lines
                 continue
-            # closest points of the two lines, as offsets along each axis from its centre
-            b = float(f.axis @ g.axis)
-            tf = (w @ f.axis - b * (w @ g.axis)) / (1 - b * b)
-            tg = (b * (w @ f.axis) - w @ g.axis) / (1 - b * b)
+            tf, tg = closest_offsets(f.center, f.axis, g.center, g.axis)
             if abs(tf) <= f.length_m / 2 + g.radius_m + reach_m and abs(tg) <= g.length_m / 2 + f.radius_m + reach_m:
                 out.append((i, j))
     return out
