@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from perception.errors import CloudFileError
+from perception.filters import finite_rows
 
 __all__ = ["Cloud", "lzf_compress_literal", "lzf_decompress", "read_cloud", "write_pcd", "write_ply"]
 
@@ -69,7 +70,7 @@ class Cloud:
     @property
     def finite(self) -> np.ndarray:
         """(N,) bool, rows whose x, y and z are all finite."""
-        return np.isfinite(self.points).all(axis=1)
+        return finite_rows(self.points)
 
     @property
     def viewpoint_position(self) -> np.ndarray:

@@ -97,7 +97,9 @@ def _check_outputs(args: argparse.Namespace) -> None:
 
 def _check_points(args, points: np.ndarray, viewpoint: np.ndarray | None, max_range_m: float | None) -> None:
     """Say how many points the parse will leave out by range, and refuse a cloud with none left."""
-    finite = np.isfinite(points).all(axis=1)
+    from perception.filters import finite_rows
+
+    finite = finite_rows(points)
     n_finite = int(finite.sum())
     in_range = n_finite
     if viewpoint is not None and max_range_m is not None and n_finite:
