@@ -371,6 +371,7 @@ _CANDIDATE_SUPPORT = 3.0  # ... when the first one that failed held this many ti
 _REFIT_POINTS = 1500
 _REFIT_ITERATIONS = 4
 _PARTNER_SE = 1.0  # see refit_at_junctions
+_SEEN_THROUGH = 0.1  # see extend_along_axes
 
 
 def _radial_residuals(points, c, a, r):
@@ -379,15 +380,20 @@ def _radial_residuals(points, c, a, r):
 
 def _ray_residuals(points, rays, c, a, r):
     """Signed distance along each viewing ray from the cylinder's near surface to the point."""
+    return -_near_surface(points, rays, c, a, r)[0]
+
+
+def _near_surface(points, rays, c, a, r):
+    """``(s, hit)``: where each point's viewing ray line meets the cylinder's near surface,
+    ``p + s v``, and whether it meets it at all (rays that miss: their closest approach)."""
     w = points - c
     wp = w - (w @ a)[:, None] * a
     vp = rays - (rays @ a)[:, None] * a
     A = np.maximum(np.einsum("ij,ij->i", vp, vp), 1e-12)
     B = np.einsum("ij,ij->i", wp, vp)
     C = np.einsum("ij,ij->i", wp, wp) - r * r
-    disc = np.maximum(B * B - A * C, 0.0)  # rays that miss are measured to their closest approach
-    s = (-B - np.sqrt(disc)) / A
-    return -s
+    disc = B * B - A * C
+    return (-B - np.sqrt(np.maximum(disc, 0.0))) / A, disc > 0.0
 
 
 def refine_cylinder(
@@ -1249,6 +1255,111 @@ def refit_at_junctions(
             rms_m=float(np.sqrt(np.mean(res**2))),
         )
     return out
+
+
+def extend_along_axes(
+    fits: list[CylinderFit],
+    points: np.ndarray,
+    normals: np.ndarray,
+    free: np.ndarray,
+    *,
+    band_m: float,
+    cos_min: float,
+    reach_m: float,
+    max_gap_m: float,
+    min_inliers: int,
+    min_arc_deg: float,
+    loss_scale_m: float,
+    rays: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
+    spacing_m: float = 0.0,
+) -> tuple[list[CylinderFit], list[np.ndarray]]:
+    """Each cylinder extended over the rest of its pipe beyond an end: free points on its surface.
+
+    An occluder (the other run of a cross, a pipe lying across) cuts a pipe in two, and the piece
+    beyond it may be too small or too cluttered for a cylinder of its own: then the fit keeps
+    half the pipe and its axis, fitted on a short stretch, is off by degrees under noise (measured
+    on ``bench perception``'s crosses at 0.3 px: runs fitted on 55-115 mm of 145-220 mm at 1.1-3.9
+    degrees, their true surface alone giving 0.02-0.5). A piece counts when, within ``reach_m``
+    past an end, at least ``min_inliers`` of the ``free`` points (indices into ``points``: no
+    cylinder's) pass the inlier checks of the cylinder (distance, normal, facing the sensor) in
+    one run along its axis (no gap over ``max_gap_m``) covering ``min_arc_deg`` of its circle, and
+    the cylinder refitted with it explains it as well as its own points (the piece's mean residual
+    within 0.2 of the band: a coaxial surface of another radius is not the same pipe), and the
+    sensor did not see through the gap: a pipe cannot go on where the points behind its surface
+    were seen (another pipe lying in line beyond an empty gap; measured at 0.19 and 0.3 px on 100
+    scene-levels: of the rays meeting the gap's surface, 83-98 % passed behind it on the three
+    pieces of other pipes, 0-1 % on the 43 pieces of the same pipe). Without ``rays`` nothing
+    is extended.
+
+    Returns:
+        The fits, extended where a piece was found, and for each the points it took (indices).
+    """
+    out, taken = list(fits), [np.zeros(0, np.int64) for _ in fits]
+    if rays is None:
+        return out, taken
+
+    def pieces(c, a, r, own, free):
+        """The free points past the ends of ``own`` (along the axis ``a``) that make a piece."""
+        t_own = (points[own] - c) @ a
+        ok, t, _, _ = _inliers(points[free], normals[free], c, a, r, band_m, cos_min, rays[free])
+        found = []
+        for side, end in ((1.0, t_own.max()), (-1.0, t_own.min())):
+            past = side * (t - end)
+            sel = np.flatnonzero(ok & (past > 0) & (past <= reach_m))
+            if len(sel) < min_inliers:
+                continue
+            sel = sel[_largest_run(t[sel], max_gap_m)]
+            gap = float(past[sel].min())
+            if gap < max_gap_m:  # not cut off: the extraction had it and left it
+                continue
+            if (
+                len(sel) >= min_inliers
+                and arc_coverage_deg(points[free[sel]], c, a, _ARC_GAP_SPACINGS * spacing_m) >= min_arc_deg
+                and _seen_through(points, rays, c, a, r, side, end, gap, band_m) <= _SEEN_THROUGH
+            ):
+                found.append(free[sel])
+        return np.concatenate(found) if found else None
+
+    free = np.asarray(free, np.int64)
+    for i in sorted(range(len(fits)), key=lambda k: -len(fits[k].inliers)):
+        f = out[i]
+        g, piece = f, None
+        # twice: the first refit brings a fit a degree or two off onto the far piece's edges
+        for _ in range(2):
+            more = pieces(g.center, g.axis, g.radius_m, f.inliers, free)
+            if more is None:
+                break
+            piece = more
+            g = _make_fit(
+                points,
+                rays,
+                weights,
+                np.union1d(f.inliers, piece),
+                g.center,
+                g.axis,
+                g.radius_m,
+                loss_scale_m,
+                spacing_m,
+            )
+        if (
+            piece is None
+            or abs(float(np.mean(_ray_residuals(points[piece], rays[piece], g.center, g.axis, g.radius_m))))
+            > 0.2 * band_m
+        ):
+            continue
+        out[i], taken[i] = g, piece
+        free = np.setdiff1d(free, piece, assume_unique=True)
+    return out, taken
+
+
+def _seen_through(points, rays, c, a, r, side: float, end: float, gap_m: float, band_m: float) -> float:
+    """Share of the points whose rays meet the cylinder (c, a, r) in the ``gap_m`` past the axial
+    coordinate ``end`` on ``side`` (+1: along ``a``) that lie more than ``band_m`` behind it."""
+    s, hit = _near_surface(points, rays, c, a, r)
+    u = side * ((points + s[:, None] * rays - c) @ a - end)
+    in_gap = hit & (u > 0.0) & (u < gap_m)
+    return float(np.count_nonzero(in_gap & (s < -band_m))) / max(np.count_nonzero(in_gap), 1)
 
 
 def merge_collinear(

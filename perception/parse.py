@@ -17,6 +17,7 @@ from perception.clusters import euclidean_clusters
 from perception.cylinders import (
     arc_supported,
     closest_offsets,
+    extend_along_axes,
     extract_cylinders,
     merge_collinear,
     narrow_duplicates,
@@ -445,6 +446,28 @@ def parse_scene(
         [g for k, g in enumerate(groups) if k not in dup],
     )
     cluster_groups = [[fit_cluster[g] for g in grp] for grp in groups]
+    if yc.extend_pieces and merged:
+        free = np.setdiff1d(np.flatnonzero(point_cluster >= 0), np.concatenate([f.inliers for f in merged]))
+        merged, pieces = extend_along_axes(
+            merged,
+            vox,
+            normals,
+            free,
+            band_m=distance,
+            cos_min=np.cos(np.radians(yc.normal_angle_deg)),
+            reach_m=yc.merge_gap_m,
+            max_gap_m=yc.max_gap_m,
+            min_inliers=yc.min_inliers,
+            min_arc_deg=yc.min_arc_deg if yc.narrow_arc_deg is None else min(yc.min_arc_deg, yc.narrow_arc_deg),
+            loss_scale_m=distance,
+            rays=rays,
+            weights=counts,
+            spacing_m=cfg.voxel.voxel_m,
+        )
+        cluster_groups = [
+            sorted(set(grp) | set(np.unique(point_cluster[piece]).tolist()))
+            for grp, piece in zip(cluster_groups, pieces, strict=True)
+        ]
     junctions = _junctions(merged, yc.junction_gap_m, yc.junction_reach_m)
     if yc.refit_junctions and junctions:
         merged = refit_at_junctions(

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from parse_synth import view_cylinder
+from parse_synth import camera_rays, view_cylinder
 
 from perception.cylinders import (
     _radial_residuals,
@@ -619,3 +619,83 @@ def test_a_sparse_end_is_cut_only_when_it_spans_more_than_keep_m():
     t = np.r_[np.linspace(0.0, 0.15, 150), np.arange(-0.048, 0.0, 0.006)]
     assert t[_dense_extent(t, keep_m=0.012)].min() > -0.03
     assert _dense_extent(t, keep_m=0.06).all()
+
+
+def _render(objects, floor_z, sigma_m, rng):
+    """Depth-buffered first hits of the camera rays on cylinders ``(center, axis, r, length)`` and
+    a floor at ``floor_z``: ``(points, index of what each hit: -1 the floor)``."""
+    rays = camera_rays()
+    t = np.stack([np.full(len(rays), floor_z)] + [_first_hits(rays, *o) for o in objects], axis=1)
+    what = np.argmin(t, axis=1)
+    z = t[np.arange(len(rays)), what]
+    z = z + sigma_m * z**2 * rng.standard_normal(len(z))
+    return rays * z[:, None], what - 1
+
+
+def _extend_setup(objects, rng, first_x_max):
+    """The cloud of ``objects`` on a floor, voxelised, and a fit of the first one's points at
+    ``x < first_x_max`` leaning 1.5 degrees (a noisy fit of a short piece)."""
+    from perception.cylinders import CylinderFit
+
+    pts, _ = _render(objects, 0.925, 0.002, rng)
+    vox, normals, rays, w = _prepare(pts, np.zeros(3))
+    owner = np.full(len(vox), -1)
+    for k, (c, a, r, length) in enumerate(objects):
+        v = vox - c
+        t = v @ np.asarray(a, float)
+        owner[(np.abs(np.linalg.norm(v - np.outer(t, a), axis=1) - r) < 0.005) & (np.abs(t) <= length / 2)] = k
+    own = np.flatnonzero((owner == 0) & (vox[:, 0] < first_x_max))
+    lean = np.array([np.cos(np.radians(1.5)), 0.0, np.sin(np.radians(1.5))])
+    x = vox[own, 0]
+    c = np.array([0.5 * (x.min() + x.max()), 0.0, 0.9])
+    fit = CylinderFit(c, lean, 0.025, float(np.ptp(x)), own, 180.0, 0.0)
+    return vox, normals, rays, w, owner, fit
+
+
+def _extend(fit, vox, normals, free, rays, w):
+    from perception.cylinders import extend_along_axes
+
+    return extend_along_axes(
+        [fit],
+        vox,
+        normals,
+        free,
+        band_m=0.005,
+        cos_min=np.cos(np.radians(30)),
+        reach_m=0.15,
+        max_gap_m=0.025,
+        min_inliers=40,
+        min_arc_deg=60,
+        loss_scale_m=0.005,
+        rays=rays,
+        weights=w,
+        spacing_m=0.004,
+    )
+
+
+def test_a_pipe_cut_by_an_occluder_is_extended_over_its_far_piece():
+    """A pipe with another lying across it: the fit of the near piece, 1.5 degrees off, takes the
+    far piece (too short for a cylinder of its own here) and comes out within 0.2 degree; the
+    pipe across is not taken. Without rays nothing is extended."""
+    pipe = (np.array([0.0, 0, 0.9]), np.array([1.0, 0, 0]), 0.025, 0.3)
+    across = (np.array([0.05, 0, 0.845]), np.array([0, 1.0, 0]), 0.02, 0.2)
+    vox, normals, rays, w, owner, fit = _extend_setup([pipe, across], np.random.default_rng(4), 0.02)
+    far = np.flatnonzero((owner == 0) & (vox[:, 0] > 0.08))
+    free = np.flatnonzero(((owner == 0) & (vox[:, 0] >= 0.02)) | (owner == 1))
+    (out,), (took,) = _extend(fit, vox, normals, free, rays, w)
+    assert np.isin(far, took).mean() > 0.9 and not np.isin(took, np.flatnonzero(owner == 1)).any()
+    assert _angle_deg(out.axis, pipe[1]) < 0.2 and abs(out.radius_m - 0.025) < 0.001
+    assert abs(out.length_m - 0.3) < 0.01
+    (same,), (none,) = _extend(fit, vox, normals, free, None, w)
+    assert same is fit and len(none) == 0
+
+
+def test_a_pipe_in_line_beyond_a_gap_the_camera_saw_through_is_not_taken():
+    """Another pipe of the same size lying in line 6 cm beyond a pipe's end, the floor seen
+    between them: a pipe cannot go on there, and its fit stays as it was."""
+    near = (np.array([-0.065, 0, 0.9]), np.array([1.0, 0, 0]), 0.025, 0.17)
+    beyond = (np.array([0.115, 0, 0.9]), np.array([1.0, 0, 0]), 0.025, 0.07)
+    vox, normals, rays, w, owner, fit = _extend_setup([near, beyond], np.random.default_rng(5), 0.03)
+    assert (owner == 1).sum() > 100  # the pipe beyond passes the other checks
+    (out,), (took,) = _extend(fit, vox, normals, np.flatnonzero(owner == 1), rays, w)
+    assert out is fit and len(took) == 0
