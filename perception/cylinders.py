@@ -1281,16 +1281,18 @@ def extend_along_axes(
     half the pipe and its axis, fitted on a short stretch, is off by degrees under noise (measured
     on ``bench perception``'s crosses at 0.3 px: runs fitted on 55-115 mm of 145-220 mm at 1.1-3.9
     degrees, their true surface alone giving 0.02-0.5). A piece counts when, within ``reach_m``
-    past an end, at least ``min_inliers`` of the ``free`` points (indices into ``points``: no
-    cylinder's) pass the inlier checks of the cylinder (distance, normal, facing the sensor) in
-    one run along its axis (no gap over ``max_gap_m``) covering ``min_arc_deg`` of its circle, and
-    the cylinder refitted with it explains it as well as its own points (the piece's mean residual
-    within 0.2 of the band: a coaxial surface of another radius is not the same pipe), and the
-    sensor did not see through the gap: a pipe cannot go on where the points behind its surface
-    were seen (another pipe lying in line beyond an empty gap; measured at 0.19 and 0.3 px on 100
-    scene-levels: of the rays meeting the gap's surface, 83-98 % passed behind it on the three
-    pieces of other pipes, 0-1 % on the 43 pieces of the same pipe). Without ``rays`` nothing
-    is extended.
+    past an end and beyond a gap in the surface (wider than two point spacings, the farthest
+    neighbouring voxel centroids lie apart: where the surface goes on without one, the extraction
+    had the points and left them), at least ``min_inliers`` of the ``free`` points (indices into
+    ``points``: no cylinder's) pass the inlier checks of the cylinder (distance, normal, facing
+    the sensor) in one run along its axis (no gap over ``max_gap_m``) covering ``min_arc_deg`` of
+    its circle; the cylinder refitted with it explains it as well as its own points (the piece's
+    mean residual within 0.2 of the band: a coaxial surface of another radius is not the same
+    pipe); and the sensor did not see through the gap: a pipe cannot go on where the points
+    behind its surface were seen (another pipe lying in line beyond an empty gap; measured at
+    0.19 and 0.3 px on 100 scene-levels: of the rays meeting the gap's surface, 83-98 % passed
+    behind it on the three pieces of other pipes, 0-1 % on the 43 pieces of the same pipe).
+    Without ``rays`` nothing is extended.
 
     Returns:
         The fits, extended where a piece was found, and for each the points it took (indices).
@@ -1298,6 +1300,8 @@ def extend_along_axes(
     out, taken = list(fits), [np.zeros(0, np.int64) for _ in fits]
     if rays is None:
         return out, taken
+
+    spacing = _ARC_GAP_SPACINGS * spacing_m
 
     def pieces(c, a, r, own, free):
         """The free points past the ends of ``own`` (along the axis ``a``) that make a piece."""
@@ -1311,11 +1315,11 @@ def extend_along_axes(
                 continue
             sel = sel[_largest_run(t[sel], max_gap_m)]
             gap = float(past[sel].min())
-            if gap < max_gap_m:  # not cut off: the extraction had it and left it
+            if gap < spacing:  # no gap in the surface: the extraction left it
                 continue
             if (
                 len(sel) >= min_inliers
-                and arc_coverage_deg(points[free[sel]], c, a, _ARC_GAP_SPACINGS * spacing_m) >= min_arc_deg
+                and arc_coverage_deg(points[free[sel]], c, a, spacing) >= min_arc_deg
                 and _seen_through(points, rays, c, a, r, side, end, gap, band_m) <= _SEEN_THROUGH
             ):
                 found.append(free[sel])
@@ -1342,11 +1346,10 @@ def extend_along_axes(
                 loss_scale_m,
                 spacing_m,
             )
-        if (
-            piece is None
-            or abs(float(np.mean(_ray_residuals(points[piece], rays[piece], g.center, g.axis, g.radius_m))))
-            > 0.2 * band_m
-        ):
+        if piece is None:
+            continue
+        offset = float(np.mean(_ray_residuals(points[piece], rays[piece], g.center, g.axis, g.radius_m)))
+        if abs(offset) > 0.2 * band_m:
             continue
         out[i], taken[i] = g, piece
         free = np.setdiff1d(free, piece, assume_unique=True)

@@ -186,8 +186,9 @@ class CylinderConfig(_Stage):
     fitted on its half (measured on the ``activepick bench perception`` scenes: axis p90 0.27 ->
     0.22, 0.68 -> 0.57, 1.49 -> 1.38 degrees at 0.1, 0.19, 0.3 px, crosses' 0.78 -> 0.46 and 1.68
     -> 1.42 at 0.19 and 0.3 px, found 95.8 -> 96.5 % at 0.16 px, the T 95 -> 100 % at 0.3 px; on
-    ``--seed 1 --scenes 30`` 0.36 -> 0.32, 0.55 -> 0.51, 0.69 -> 0.62, 2.01 -> 1.93 degrees at 0.1
-    to 0.3 px; unchanged noise-free and the rest)."""
+    ``--seed 1 --scenes 30`` 0.36 -> 0.32, 0.55 -> 0.51, 0.69 -> 0.62, 2.01 -> 1.68 degrees at 0.1
+    to 0.3 px, on ``--seed 3`` 0.19 -> 0.16, 0.35 -> 0.30, 1.32 -> 1.21 at 0.1, 0.16, 0.3 px;
+    unchanged noise-free, and the rest unchanged or better)."""
     junction_gap_m: float = Field(0.01, ge=0)
     """Cylinders in different clusters whose axes pass within this of each other, inside both
     extents, are parts of one object (a T or an elbow cut at its junction by the normal check)."""
