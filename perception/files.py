@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import glob
 import hashlib
 import os
 import tempfile
 from functools import cache
 from pathlib import Path
 
-__all__ = ["source_digest", "write_text_atomic"]
+__all__ = ["remove_other_versions", "source_digest", "write_text_atomic"]
 
 
 def write_text_atomic(path: Path | str, text: str) -> None:
@@ -28,6 +29,25 @@ def write_text_atomic(path: Path | str, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def remove_other_versions(path: Path | str) -> list[Path]:
+    """Delete the files beside ``path`` named like it up to its last ``-``: a cache file named
+    ``<key>-<code digest><suffix>``, the same result made by other code, which a cache keyed by
+    the code never reads again (each change of the code had left one more file: 451 templates in
+    one developer's cache). Returns the files removed.
+
+    A process running other code may be reading one of them just then: cache readers take a
+    vanished file for a miss (``FileNotFoundError``: make it again).
+    """
+    path = Path(path)
+    prefix = path.name[: path.name.rindex("-") + 1]
+    removed = []
+    for f in path.parent.glob(glob.escape(prefix) + "*" + path.suffix):
+        if f.name != path.name and "-" not in f.name[len(prefix) :]:
+            f.unlink(missing_ok=True)
+            removed.append(f)
+    return removed
 
 
 @cache

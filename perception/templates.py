@@ -117,17 +117,19 @@ def template_from_model(
     verts = np.asarray(model.vertices, np.float64)
     tris = np.asarray(model.triangles, np.int32)
     key = hashlib.sha256()
-    for part in (source_digest(Path(__file__).parent), camera, str(views), cfg.model_dump_json()):
+    for part in (camera, str(views), cfg.model_dump_json()):
         key.update(part.encode())
     key.update(verts.tobytes())
     key.update(tris.tobytes())
-    digest = key.hexdigest()[:16]
     cache_path = None
     if cache_dir is not False:
         stem = re.sub(r"[^\w.-]", "_", name)  # a sized pipe's name holds ':', '=' and ','
-        cache_path = Path(cache_dir or default_cache_dir()) / f"{stem}-{digest}.json"
-        if cache_path.is_file():
+        code = source_digest(Path(__file__).parent)[:12]
+        cache_path = Path(cache_dir or default_cache_dir()) / f"{stem}-{key.hexdigest()[:16]}-{code}.json"
+        try:
             return _complete(Template.from_dict(json.loads(cache_path.read_text())), model)
+        except FileNotFoundError:
+            pass
     intr = Intrinsics.preset(camera)
     renderer = DepthRenderer([NamedMesh(name, 1, verts, tris)], intr, baseline_m=0.0)
     center = 0.5 * (verts.min(axis=0) + verts.max(axis=0))
@@ -147,9 +149,10 @@ def template_from_model(
     graph = build_graph([Node(i, c.radius_m, c.length_m, c.center, c.axis) for i, c in enumerate(cyl)])
     template = _complete(Template(name, graph), model)
     if cache_path is not None:
-        from perception.files import write_text_atomic
+        from perception.files import remove_other_versions, write_text_atomic
 
         write_text_atomic(cache_path, json.dumps(template.to_dict()))
+        remove_other_versions(cache_path)
     return template
 
 

@@ -295,13 +295,17 @@ def rig_calibration(
 
     key = f"sim-{rig.robot.name}-seed{rig.seed}-views{views}-calib{seed}-{code_digest()[:12]}.json"
     path = None if cache_dir is None else Path(cache_dir) / key
-    if reuse and path is not None and path.is_file():
-        return load_calibration(path, source="cache")
+    if reuse and path is not None:
+        try:
+            return load_calibration(path, source="cache")
+        except FileNotFoundError:
+            pass
     res = calibrate_on_board(rig, recording_dir, views=views, seed=seed, progress=progress)
     summary = {"recording": str(recording_dir), **res.to_dict()}
     if path is not None:
-        from perception.files import write_text_atomic
+        from perception.files import remove_other_versions, write_text_atomic
 
         write_text_atomic(path, json.dumps(summary, indent=2) + "\n")
+        remove_other_versions(path)
     rest = {k: v for k, v in summary.items() if k not in ("T_flange_camera", "cov")}
     return Calibration(res.T_flange_camera, res.cov, "board", path, rest, res.joint_offsets)

@@ -136,17 +136,22 @@ def test_small_tee_is_found_in_a_noisy_view_and_not_on_a_straight_pipe():
     assert detect(template, sm) == []  # ... and is not a T
 
 
-def test_templates_made_by_other_code_are_cached_apart(tmp_path):
+def test_a_template_made_by_other_code_is_not_served_and_its_file_goes(tmp_path):
     from perception.files import source_digest
 
     for name, text in (("a", "x = 1\n"), ("b", "x = 1\n"), ("c", "x = 2\n")):
         (tmp_path / name / "sub").mkdir(parents=True)
         (tmp_path / name / "sub" / "m.py").write_text(text)
     assert source_digest(tmp_path / "a") == source_digest(tmp_path / "b") != source_digest(tmp_path / "c")
-    model = straight_pipe(radius_m=0.02, length_m=0.1)
-    template_from_model(model, cache_dir=tmp_path / "cache")
+    cache = tmp_path / "cache"
+    model, other = straight_pipe(radius_m=0.02, length_m=0.1), straight_pipe(radius_m=0.03, length_m=0.1)
+    template_from_model(other, cache_dir=cache, name="other")
+    kept = set(cache.iterdir())
+    template_from_model(model, cache_dir=cache)
     with pytest.MonkeyPatch.context() as m:
-        m.setattr("perception.templates.source_digest", lambda _: "other code")
-        template_from_model(model, cache_dir=tmp_path / "cache")
-    template_from_model(model, cache_dir=tmp_path / "cache")  # the first one's, read back
-    assert len(list((tmp_path / "cache").iterdir())) == 2
+        m.setattr("perception.templates.source_digest", lambda _: "othercode")
+        template_from_model(model, cache_dir=cache)
+    # made again (a file of its own), and this code's file of the same template is gone; the
+    # other template's stays
+    made = set(cache.iterdir()) - kept
+    assert len(made) == 1 and made.pop().name.endswith("-othercode.json") and kept <= set(cache.iterdir())

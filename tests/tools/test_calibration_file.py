@@ -67,8 +67,12 @@ def test_the_rig_is_calibrated_once_then_read_from_the_cache(tmp_path, monkeypat
     import tools.rig
 
     rig = make_rig(4)
+    stale = tmp_path / "cache" / f"sim-{rig.robot.name}-seed4-views6-calib4-0123456789ab.json"  # other code's
+    stale.parent.mkdir()
+    stale.write_text("{}")
     first = rig_calibration(rig, tmp_path / "rec", tmp_path / "cache", views=6, seed=4, progress=lambda s: None)
     assert first.source == "board" and first.path.is_file()
+    assert [p.name for p in stale.parent.iterdir()] == [first.path.name]  # the stale one went
     # the board calibration is within a few mm / tenths of a degree of the truth (5 mm / 2 deg nominal error)
     assert np.linalg.norm(first.T_flange_camera[:3, 3] - rig.X_true[:3, 3]) < 0.003
 
