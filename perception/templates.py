@@ -4,7 +4,8 @@ A template is made the way a scene is seen: the object model (a pipe fitting or 
 is rendered alone, noise-free, from several views around it with the simulated camera, the
 fused cloud is parsed, and the cylinders found become the template graph, in the object's
 frame. Templates are cached on disk, keyed by a hash of the mesh, the views, the parse
-configuration and the source of :mod:`perception` (what renders and parses them).
+configuration and the source of :mod:`perception` (what renders and parses them); a template
+made by other code replaces that code's file.
 """
 
 from __future__ import annotations
