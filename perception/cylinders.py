@@ -1307,7 +1307,7 @@ def extend_along_axes(
         """The free points past the ends of ``own`` (along the axis ``a``) that make a piece."""
         t_own = (points[own] - c) @ a
         ok, t, _, _ = _inliers(points[free], normals[free], c, a, r, band_m, cos_min, rays[free])
-        found = []
+        found, near = [], None  # near: where every point's ray meets this surface, for both ends
         for side, end in ((1.0, t_own.max()), (-1.0, t_own.min())):
             past = side * (t - end)
             sel = np.flatnonzero(ok & (past > 0) & (past <= reach_m))
@@ -1317,11 +1317,12 @@ def extend_along_axes(
             gap = float(past[sel].min())
             if gap < spacing:  # no gap in the surface: the extraction left it
                 continue
-            if (
-                len(sel) >= min_inliers
-                and arc_coverage_deg(points[free[sel]], c, a, spacing) >= min_arc_deg
-                and _seen_through(points, rays, c, a, r, side, end, gap, band_m) <= _SEEN_THROUGH
-            ):
+            if len(sel) < min_inliers or arc_coverage_deg(points[free[sel]], c, a, spacing) < min_arc_deg:
+                continue
+            if near is None:
+                s, hit = _near_surface(points, rays, c, a, r)
+                near = (s, hit, (points + s[:, None] * rays - c) @ a)
+            if _seen_through(*near, side, end, gap, band_m) <= _SEEN_THROUGH:
                 found.append(free[sel])
         return np.concatenate(found) if found else None
 
@@ -1356,11 +1357,11 @@ def extend_along_axes(
     return out, taken
 
 
-def _seen_through(points, rays, c, a, r, side: float, end: float, gap_m: float, band_m: float) -> float:
-    """Share of the points whose rays meet the cylinder (c, a, r) in the ``gap_m`` past the axial
-    coordinate ``end`` on ``side`` (+1: along ``a``) that lie more than ``band_m`` behind it."""
-    s, hit = _near_surface(points, rays, c, a, r)
-    u = side * ((points + s[:, None] * rays - c) @ a - end)
+def _seen_through(s, hit, t, side: float, end: float, gap_m: float, band_m: float) -> float:
+    """Share of the points whose rays meet a cylinder in the ``gap_m`` past the axial coordinate
+    ``end`` on ``side`` (+1: along its axis) that lie more than ``band_m`` behind it. ``s, hit``
+    as :func:`_near_surface` gives them, ``t`` the axial coordinates where the rays meet it."""
+    u = side * (t - end)
     in_gap = hit & (u > 0.0) & (u < gap_m)
     return float(np.count_nonzero(in_gap & (s < -band_m))) / max(np.count_nonzero(in_gap), 1)
 
