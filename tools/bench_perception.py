@@ -11,6 +11,10 @@ on its surface (within 5 mm) inside its extent. It is found when a parsed cylind
 within 5 degrees, its centre within 1 cm of the true axis line and inside the true extent, and its
 radius within 5 mm. A parsed cylinder that matches no true cylinder is false.
 
+Each found cylinder is also refitted, as the parse refines, on the points the simulator puts on
+its part alone (``axis_error_deg_true_segmentation``): what the fit gives on a perfect
+segmentation, so that the axis error splits into the fit's and the segmentation's share.
+
 Pipes of one size lying side by side (``side_by_side``), as they often lie in a bin, are a
 scene of their own: the share of them found.
 
@@ -127,10 +131,12 @@ def _render_scene(seed: int, n_objects: int):
 
 
 def _fuse(scene, intr, views, sigma_px: float, rng):
+    """The views' noisy points fused and cropped to the box: points, their sensor's origin, their
+    label and their noise-free position (the same pixel's)."""
     from perception.depth import depth_to_cloud, valid_mask
     from perception.sim.noise import NoiseConfig, apply_noise
 
-    pts, origins, labels = [], [], []
+    pts, origins, labels, clean = [], [], [], []
     for T, ren in views:
         depth = (
             ren.depth if sigma_px == 0 else apply_noise(ren.depth, NoiseConfig(model="blensor", sigma_px=sigma_px), rng)
@@ -140,13 +146,14 @@ def _fuse(scene, intr, views, sigma_px: float, rng):
         pts.append(p)
         origins.append(np.broadcast_to(T[:3, 3], p.shape))
         labels.append(ren.labels[ok])
-    P, O, L = np.vstack(pts), np.vstack(origins), np.concatenate(labels)
+        clean.append(depth_to_cloud(np.where(ok, ren.depth, 0.0), intr, T_frame_camera=T))
+    P, O, L, P_true = np.vstack(pts), np.vstack(origins), np.concatenate(labels), np.vstack(clean)
     # keep the box and a margin: the table beyond it is not the scene
     Tb = np.linalg.inv(scene.T_base_box)
     local = P @ Tb[:3, :3].T + Tb[:3, 3]
     half = np.array(scene.config.box_inner_m[:2]) / 2 + scene.config.wall_thickness_m + 0.05
     keep = (np.abs(local[:, 0]) < half[0]) & (np.abs(local[:, 1]) < half[1]) & (local[:, 2] > -0.05)
-    return P[keep], O[keep], L[keep]
+    return P[keep], O[keep], L[keep], P_true[keep]
 
 
 def _true_cylinders(scene, P, L, min_visible: int):
@@ -161,6 +168,60 @@ def _true_cylinders(scene, P, L, min_visible: int):
             n = int(((np.abs(radial - c.radius_m) < 0.005) & (np.abs(along) <= c.length_m / 2)).sum())
             out.append((i, o.model.kind, c, n >= min_visible))
     return out
+
+
+def _on_part_alone(P_true, of_object, parts, k: int, tol_m: float = 0.001) -> np.ndarray:
+    """Which input points the simulator puts on part ``k`` of an object alone: their noise-free
+    position (``P_true``) within ``tol_m`` of its surface inside its extent and off every other
+    part's (where two parts' surfaces meet, a point is evidence for neither), ``of_object`` (N,)
+    marking the object's points."""
+
+    def on(c):
+        v = P_true - c.center
+        t = v @ c.axis
+        radial = np.linalg.norm(v - t[:, None] * c.axis, axis=1)
+        return (np.abs(radial - c.radius_m) < tol_m) & (np.abs(t) <= c.length_m / 2)
+
+    alone = of_object & on(parts[k])
+    for j, c in enumerate(parts):
+        if j != k:
+            alone &= ~on(c)
+    return alone
+
+
+def _voxel_rays(scene_model, P, O) -> np.ndarray:
+    """(M, 3) unit mean viewing direction of each voxel's input points."""
+    vo = scene_model.voxel_of_input
+    ok = vo >= 0
+    d = (P - O)[ok]
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    m = np.column_stack([np.bincount(vo[ok], weights=d[:, k], minlength=len(scene_model.points)) for k in range(3)])
+    return m / np.maximum(np.linalg.norm(m, axis=1), 1e-12)[:, None]
+
+
+def _refit_on(scene_model, rays, alone, start, loss_scale_m: float) -> np.ndarray | None:
+    """Axis of the cylinder ``start`` refitted as the parse refines (ray residuals, each voxel
+    weighted by its input points) on the voxels most of whose input points are ``alone`` (N,):
+    the fit on a perfect segmentation. None when fewer than 20 voxels are."""
+    from perception.cylinders import refine_cylinder
+
+    vo = scene_model.voxel_of_input
+    ok = vo >= 0
+    n = np.bincount(vo[ok], minlength=len(scene_model.points))
+    sel = np.flatnonzero(2 * np.bincount(vo[ok & alone], minlength=len(n)) > n)
+    if len(sel) < 20:
+        return None
+    _, axis, _, _ = refine_cylinder(
+        scene_model.points[sel],
+        start.center,
+        start.axis,
+        start.radius_m,
+        loss_scale_m,
+        rays[sel],
+        iterations=20,
+        weights=n[sel].astype(float),
+    )
+    return axis
 
 
 def _input_cylinder(scene_model) -> np.ndarray:
@@ -215,8 +276,11 @@ def _synthetic(args, template) -> dict:
     from tqdm import tqdm
 
     from perception.parse import parse_scene
+    from perception.parse_config import ParseConfig
     from perception.sim.occlusion import target_visibility
     from perception.templates import detect
+
+    yc = ParseConfig().cylinders
 
     per_level = {
         s: {
@@ -225,6 +289,7 @@ def _synthetic(args, template) -> dict:
             "false": 0,
             "radius_err": [],
             "axis_err": [],
+            "axis_err_true_segmentation": [],
             "t_scenes": 0,
             "t_hits": 0,
             "t_hits_in_sight": 0,
@@ -251,7 +316,7 @@ def _synthetic(args, template) -> dict:
         for level in args.levels:
             st = per_level[level]
             rng = np.random.default_rng(seed + int(level * 1000))
-            P, O, L = _fuse(scene, intr, views, level, rng)
+            P, O, L, P_true = _fuse(scene, intr, views, level, rng)
             sm = parse_scene(P, viewpoint=O)
             t0 = time.perf_counter()
             dets = detect(template, sm, seed=seed, viewpoint=O)
@@ -259,8 +324,10 @@ def _synthetic(args, template) -> dict:
             st["parse_s"].append(sm.timings_s["total"])
             st["points"].append(len(P))
             truth = _true_cylinders(scene, P, L, args.min_visible)
+            rays = _voxel_rays(sm, P, O)
+            inlier_band = max(yc.distance_m, yc.noise_sigmas * sm.noise_sigma_m)
             used = set()
-            for _, kind, c, visible in truth:
+            for i, kind, c, visible in truth:
                 hit = [f for f in sm.cylinders if _matches(f, c)]
                 used |= {f.id for f in hit}
                 if visible:
@@ -273,6 +340,11 @@ def _synthetic(args, template) -> dict:
                         st["radius_err"].append(abs(best.radius_m - c.radius_m))
                         st["axis_err"].append(_angle_deg(best.axis, c.axis))
                         mine["axis_err"].append(st["axis_err"][-1])
+                        parts = [t[2] for t in truth if t[0] == i]
+                        alone = _on_part_alone(P_true, L == scene.label_of(i), parts, parts.index(c))
+                        axis = _refit_on(sm, rays, alone, best, inlier_band)
+                        if axis is not None:
+                            st["axis_err_true_segmentation"].append(_angle_deg(axis, c.axis))
             st["false"] += sum(1 for f in sm.cylinders if f.id not in used)
             st["grouping"] += _object_grouping(sm, L)
             det_truth = _detection_truth(sm, L, dets)
@@ -313,6 +385,12 @@ def _synthetic(args, template) -> dict:
                 "p90": _pct(np.array(st["radius_err"]) * 1e3, 90),
             },
             "axis_error_deg": {"median": _pct(st["axis_err"], 50), "p90": _pct(st["axis_err"], 90)},
+            # the same cylinders refitted on the simulator's segmentation: what the fit alone gives
+            "axis_error_deg_true_segmentation": {
+                "cylinders": len(st["axis_err_true_segmentation"]),
+                "median": _pct(st["axis_err_true_segmentation"], 50),
+                "p90": _pct(st["axis_err_true_segmentation"], 90),
+            },
             # where the misses and the axis tail are: a pipe kind's cylinders (an elbow's two arms)
             "by_kind": {
                 kind: {
@@ -380,7 +458,7 @@ def _side_by_side(seed: int) -> dict:
             )
             T = look_at(eye, scene.box_center_base)
             views.append((T, renderer.render(T)))
-        P, O, L = _fuse(scene, intr, views, level, rng)
+        P, O, L, _ = _fuse(scene, intr, views, level, rng)
         sm = parse_scene(P, viewpoint=O)
         hits = [
             any(_matches(f, c) for f in sm.cylinders) for *_, c, visible in _true_cylinders(scene, P, L, 300) if visible
@@ -402,7 +480,7 @@ def _timing(args, template) -> dict:
     from perception.parse import parse_scene
 
     scene, intr, views = _render_scene(args.seed + 777, args.objects)
-    P, O, _ = _fuse(scene, intr, views, 0.16, np.random.default_rng(args.seed))
+    P, O, *_ = _fuse(scene, intr, views, 0.16, np.random.default_rng(args.seed))
     parse_scene(P, viewpoint=O)  # warm-up (imports, Open3D)
     times, stages = [], []
     for _ in range(args.repeats):
