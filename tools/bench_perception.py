@@ -191,12 +191,12 @@ def _on_part_alone(P_true, of_object, parts, k: int, tol_m: float = 0.001) -> np
 
 def _voxel_rays(scene_model, P, O) -> np.ndarray:
     """(M, 3) unit mean viewing direction of each voxel's input points."""
+    from perception.parse import _cell_means
+
     vo = scene_model.voxel_of_input
     ok = vo >= 0
     d = (P - O)[ok]
-    d /= np.linalg.norm(d, axis=1)[:, None]
-    m = np.column_stack([np.bincount(vo[ok], weights=d[:, k], minlength=len(scene_model.points)) for k in range(3)])
-    return m / np.maximum(np.linalg.norm(m, axis=1), 1e-12)[:, None]
+    return _cell_means(d / np.linalg.norm(d, axis=1)[:, None], vo[ok], len(scene_model.points))
 
 
 def _refit_on(scene_model, rays, alone, start, loss_scale_m: float) -> np.ndarray | None:
