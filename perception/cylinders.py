@@ -1155,6 +1155,9 @@ def refit_at_junctions(
     rng: np.random.Generator,
     rays: np.ndarray | None = None,
     weights: np.ndarray | None = None,
+    normals: np.ndarray | None = None,
+    cos_min: float = 0.0,
+    same_size_m: float = 0.005,
 ) -> list[CylinderFit]:
     """Each cylinder of a junction refitted without its partner's points (inside the partner's
     volume, past the mitre planes).
@@ -1184,6 +1187,9 @@ def refit_at_junctions(
         fits: accepted cylinders; inliers index ``points``.
         pairs: index pairs of cylinders that meet (axes crossing within both extents).
         rays, weights: per point, as in :func:`extract_cylinders`.
+        normals, cos_min: the points' unit normals and the inlier normal check; with them, at an
+            elbow the points left out of one arm go to the other (:func:`_hand_over_at_elbows`),
+            whose arms are of one size: radii within ``same_size_m``.
 
     Returns:
         The fits, those with a partner refitted (center the middle of the inliers' extent).
@@ -1193,6 +1199,7 @@ def refit_at_junctions(
         partners.setdefault(i, []).append(j)
         partners.setdefault(j, []).append(i)
     out = list(fits)
+    lost: dict[int, np.ndarray] = {}
     for i, js in partners.items():
         f = fits[i]
         p = points[f.inliers]
@@ -1244,6 +1251,7 @@ def refit_at_junctions(
         se = np.std(outward[~inside]) / np.sqrt(inside.sum())
         if outward[inside].mean() <= _PARTNER_SE * se:
             continue
+        lost[i] = f.inliers[inside]
         t = (p - c) @ a
         lo, hi = float(t.min()), float(t.max())
         out[i] = replace(
@@ -1254,7 +1262,76 @@ def refit_at_junctions(
             length_m=hi - lo,
             rms_m=float(np.sqrt(np.mean(res**2))),
         )
+    if normals is None or not lost:
+        return out
+    return _hand_over_at_elbows(
+        out, lost, partners, points, normals, rays, weights, band_m, cos_min, loss_scale_m, min_inliers,
+        radius_min_m, radius_max_m, same_size_m, rng,
+    )  # fmt: skip
+
+
+def _hand_over_at_elbows(
+    fits, lost, partners, points, normals, rays, weights, band_m, cos_min, loss_scale_m, min_inliers,
+    radius_min_m, radius_max_m, same_size_m, rng,
+) -> list[CylinderFit]:  # fmt: skip
+    """At an elbow, the points one arm's junction refit left out (``lost``, per fit) go to the other.
+
+    The arm found first is often fitted through the corner and takes the other arm's wall there;
+    the other, fitted on what was left, stops short of the corner and its axis, on a shorter
+    stretch, is off by degrees under noise (measured at 0.3 px: arms fitted on 54-72 mm of
+    94-114 mm at 1.6-2.6 degrees, their partner holding 100-300 of their points). The points
+    past the mitre planes that :func:`refit_at_junctions` left out of one arm are the other's:
+    it takes those that pass its inlier checks and is refitted with them, and neither keeps
+    the points left out of it. Only between two arms of one size (radii within ``same_size_m``)
+    whose inliers both end at the junction (none reaching past it by more than the other's
+    radius and the band): a T's or a cross's run goes on through it, and what its refit left out
+    there is its own wall across from the branch (handed over, the bench's T branches, 110 mm,
+    fitted 88-97 mm long came out 126-149).
+    """
+    none = np.zeros(0, np.int64)
+    gains, givers = {}, set()
+    for i, js in partners.items():
+        f = fits[i]
+        arms = [j for j in js if j in lost and _elbow(f, fits[j], points, band_m, same_size_m)]
+        givers.update(arms)
+        if not arms:
+            continue
+        pool = np.unique(np.concatenate([lost[j] for j in arms]))
+        ray = None if rays is None else rays[pool]
+        ok, _, _, _ = _inliers(points[pool], normals[pool], f.center, f.axis, f.radius_m, band_m, cos_min, ray)
+        gains[i] = pool[ok]
+    out = list(fits)
+    for k in set(gains) | givers:
+        f, gain = fits[k], gains.get(k, none)
+        idx = np.union1d(np.setdiff1d(f.inliers, lost.get(k, none)), gain)
+        if len(idx) < min_inliers:
+            continue
+        c, a, r = f.center, f.axis, f.radius_m
+        if len(gain):
+            c, a, r = _refine_on(
+                points, rays, weights, idx, _REFIT_POINTS, c, a, r, loss_scale_m, rng, _REFIT_ITERATIONS
+            )
+            if not radius_min_m <= r <= radius_max_m:
+                continue
+        t = (points[idx] - c) @ a
+        lo, hi = float(t.min()), float(t.max())
+        out[k] = replace(f, center=c + a * 0.5 * (lo + hi), axis=a, radius_m=r, length_m=hi - lo, inliers=idx)
     return out
+
+
+def _elbow(f: CylinderFit, g: CylinderFit, points, band_m: float, same_size_m: float) -> bool:
+    """Whether two cylinders whose axes meet are an elbow's arms: of one size, and the inliers of
+    neither reaching past the junction by more than the other's radius and ``band_m``."""
+    if abs(f.radius_m - g.radius_m) > same_size_m:
+        return False
+    ti, tj = closest_offsets(f.center, f.axis, g.center, g.axis)
+    o = 0.5 * (f.center + ti * f.axis + g.center + tj * g.axis)
+    for h, other in ((f, g), (g, f)):
+        t = (points[h.inliers] - o) @ h.axis
+        reach = other.radius_m + band_m
+        if t.min() < -reach and t.max() > reach:
+            return False
+    return True
 
 
 def extend_along_axes(

@@ -482,6 +482,9 @@ def parse_scene(
             rng=rng,
             rays=rays,
             weights=counts,
+            normals=normals,
+            cos_min=np.cos(np.radians(yc.normal_angle_deg)),
+            same_size_m=yc.merge_radius_m,
         )
     timings["cylinders"] = time.perf_counter() - t
 

@@ -162,7 +162,12 @@ class CylinderConfig(_Stage):
     px, medians unchanged or lower). Outside by one standard error of their mean, not three
     (measured on 40 scenes: axis p90 0.66 -> 0.60 and 1.08 -> 0.94 degree at 0.16 and 0.19 px,
     unchanged at 0, 0.1 and 0.3 px; on the ``--seed 100`` and ``200`` scenes 2.27 -> 2.08 and
-    1.63 -> 1.53 degrees at 0.3 px, the rest within 0.01 degree and one cylinder)."""
+    1.63 -> 1.53 degrees at 0.3 px, the rest within 0.01 degree and one cylinder). At an elbow the
+    points left out of one arm go to the other, fitted short of the corner because the first had
+    taken its wall there (measured on the ``activepick bench perception`` scenes: elbows' arms'
+    axis p90 0.29 / 0.69 / 0.86 / 1.86 -> 0.26 / 0.57 / 0.56 / 1.83 degrees at 0.1 / 0.16 / 0.19 /
+    0.3 px, every cylinder's 0.22 / 0.41 / 0.57 -> 0.19 / 0.36 / 0.50 at 0.1-0.19 px; on
+    ``--seed 1 --scenes 30`` 1.08 -> 0.69 and 2.74 -> 2.12 at 0.19 and 0.3 px, 0.60 -> 0.67 at 0.16)."""
     pair_max_distance_m: float = Field(0.08, gt=0)
     max_gap_m: float = Field(0.025, gt=0)
     """Inliers further apart than this along the axis are different cylinders."""

@@ -447,6 +447,49 @@ def test_junction_refit_leaves_out_the_partners_wall_past_the_mitre_planes_only(
     assert _angle_deg(out[0].axis, x) < 0.5 and abs(out[0].radius_m - r) < 0.002
 
 
+def test_at_an_elbow_the_points_one_arm_leaves_out_past_the_mitre_planes_go_to_the_other():
+    """The fat elbow above, its second arm found short of the corner (the first one, found
+    through it, had its wall there): the points the first arm's refit leaves out are the second
+    one's, which takes them and reaches the corner; neither keeps the other's wall."""
+    from perception.cylinders import CylinderFit, _inliers, point_line_distance, refit_at_junctions
+
+    rng = np.random.default_rng(3)
+    r, arm, band = 0.04, 0.09, 0.012
+    x, y, z = np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0])
+
+    def wall(axis, other, n):
+        phi, t = rng.uniform(0.15, np.pi - 0.15, n), rng.uniform(-r, arm, n)
+        e = np.cross(z, axis)
+        p = t[:, None] * axis + r * (np.cos(phi)[:, None] * e + np.sin(phi)[:, None] * z)
+        return p[point_line_distance(p, np.zeros(3), other) > r]
+
+    first, second = wall(x, y, 4000), wall(y, x, 4000)
+    points = np.vstack([first, second])
+    on_second = np.arange(len(points)) >= len(first)
+    points[:, 2] += 0.004 * rng.standard_normal(len(points))  # depth noise along the (vertical) rays
+    rays = np.tile([0.0, 0.0, -1.0], (len(points), 1))
+    radial = np.where(on_second[:, None], points * [1.0, 0, 1.0], points * [0, 1.0, 1.0])
+    normals = radial / np.linalg.norm(radial, axis=1)[:, None]
+    lean = np.array([np.cos(np.radians(2)), np.sin(np.radians(2)), 0.0])
+    c0 = 0.5 * (arm - r) * x
+    took = np.flatnonzero(_inliers(points, normals, c0, lean, r, band, 0.0, rays)[0] & (points @ x > -r))
+    short = np.flatnonzero(on_second & (points @ y > 2 * r))  # the rest of it was in the first's band
+    assert np.isin(np.flatnonzero(on_second), took).sum() > 100
+    fits = [
+        CylinderFit(c0, lean, r, arm + r, took, 180.0, 0.0),
+        CylinderFit(0.5 * (arm + 2 * r) * y, y, r, arm - 2 * r, short, 180.0, 0.0),
+    ]
+    kw = dict(band_m=band, loss_scale_m=band, min_inliers=40, radius_min_m=0.008, radius_max_m=0.1)
+    out = refit_at_junctions(
+        fits, points, [(0, 1)], rng=np.random.default_rng(0), rays=rays, normals=normals, cos_min=0.0, **kw
+    )
+    assert on_second[out[0].inliers].sum() < 0.1 * on_second[took].sum()  # the first gave the second's wall
+    assert on_second[out[1].inliers].mean() > 0.95 and len(out[1].inliers) > len(short) + 100
+    t = (points[out[1].inliers] - out[1].center) @ out[1].axis
+    assert t.max() - t.min() > arm  # the second now reaches the corner (it was fitted from 2 r on)
+    assert _angle_deg(out[1].axis, y) < 0.5 and _angle_deg(out[0].axis, x) < 0.5
+
+
 def test_points_on_the_side_of_a_cylinder_its_sensor_could_not_see_are_not_its_inliers():
     # a 30 mm pipe 0.9 m from the camera, 3 mm depth noise (band 2.5 sigma): every point the
     # camera saw stays an inlier; points on the far side (another surface inside the band there:
