@@ -1180,8 +1180,8 @@ def refit_at_junctions(
     they lie significantly outside its refitted surface, in front of it as the camera sees it: the
     partner's wall does, this one's own wall does not, and then the points left out were evidence,
     not contamination. The refit starts from the current fit, and keeps the inliers and the
-    acceptance that the extraction gave; it is kept when at least ``min_inliers`` points remain
-    outside and its radius stays in range.
+    acceptance that the extraction gave (but at an elbow, whose arms trade the points left out);
+    it is kept when at least ``min_inliers`` points remain outside and its radius stays in range.
 
     Args:
         fits: accepted cylinders; inliers index ``points``.
