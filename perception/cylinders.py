@@ -79,6 +79,13 @@ def closest_offsets(c1: np.ndarray, a1: np.ndarray, c2: np.ndarray, a2: np.ndarr
     return (w @ a1 - b * (w @ a2)) / den, (b * (w @ a1) - w @ a2) / den
 
 
+def _junction(f: CylinderFit, g: CylinderFit) -> tuple[float, float, np.ndarray]:
+    """Where two cylinders' axes pass closest: the offset along each from its centre, and the
+    point midway between the two closest points (the junction)."""
+    tf, tg = closest_offsets(f.center, f.axis, g.center, g.axis)
+    return tf, tg, 0.5 * (f.center + tf * f.axis + g.center + tg * g.axis)
+
+
 def point_line_distance(points: np.ndarray, point: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """Distances of (N, 3) points to the line through ``point`` along unit ``axis``."""
     v = points - point
@@ -1206,7 +1213,7 @@ def refit_at_junctions(
         inside = np.zeros(len(p), bool)
         for j in js:
             g = fits[j]
-            ti, tj = closest_offsets(f.center, f.axis, g.center, g.axis)  # the junction
+            _, tj, o = _junction(f, g)
             # the partner's volume reaches the junction and its radius beyond: a part fitted
             # short of the bend still closes it
             lo = min(-0.5 * g.length_m, tj - g.radius_m) - band_m
@@ -1215,7 +1222,6 @@ def refit_at_junctions(
             d = point_line_distance(p, g.center, g.axis)
             # the partner's side of the mitre planes: from the junction, farther along its axis
             # than along this one's
-            o = 0.5 * (f.center + ti * f.axis + g.center + tj * g.axis)
             beyond = np.abs((p - o) @ f.axis) < np.abs((p - o) @ g.axis)
             inside |= (d < g.radius_m + band_m) & (t >= lo) & (t <= hi) & beyond
         keep = f.inliers[~inside]
@@ -1324,8 +1330,7 @@ def _elbow(f: CylinderFit, g: CylinderFit, points, band_m: float, same_size_m: f
     neither reaching past the junction by more than the other's radius and ``band_m``."""
     if abs(f.radius_m - g.radius_m) > same_size_m:
         return False
-    ti, tj = closest_offsets(f.center, f.axis, g.center, g.axis)
-    o = 0.5 * (f.center + ti * f.axis + g.center + tj * g.axis)
+    o = _junction(f, g)[2]
     for h, other in ((f, g), (g, f)):
         t = (points[h.inliers] - o) @ h.axis
         reach = other.radius_m + band_m

@@ -446,6 +446,7 @@ def parse_scene(
         [g for k, g in enumerate(groups) if k not in dup],
     )
     cluster_groups = [[fit_cluster[g] for g in grp] for grp in groups]
+    cos_inlier = np.cos(np.radians(yc.normal_angle_deg))
     if yc.extend_pieces and merged:
         free = np.setdiff1d(np.flatnonzero(point_cluster >= 0), np.concatenate([f.inliers for f in merged]))
         merged, pieces = extend_along_axes(
@@ -454,7 +455,7 @@ def parse_scene(
             normals,
             free,
             band_m=distance,
-            cos_min=np.cos(np.radians(yc.normal_angle_deg)),
+            cos_min=cos_inlier,
             reach_m=yc.merge_gap_m,
             max_gap_m=yc.max_gap_m,
             min_inliers=yc.min_inliers,
@@ -483,7 +484,7 @@ def parse_scene(
             rays=rays,
             weights=counts,
             normals=normals,
-            cos_min=np.cos(np.radians(yc.normal_angle_deg)),
+            cos_min=cos_inlier,
             same_size_m=yc.merge_radius_m,
         )
     timings["cylinders"] = time.perf_counter() - t
