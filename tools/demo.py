@@ -70,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
     from planning.active import ActiveConfig, ActivePerception
     from tools.bench import peak_rss_mb
     from tools.demo_report import detection_error, draw_demo, grasp_check
+    from tools.errors import make_folder
     from tools.rig import (
         TEE_LENGTH_M,
         TEE_RADIUS_M,
@@ -87,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         raise FileNotFoundError(f"calibration file not found: {args.calibration}")
     t_start = time.perf_counter()
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder("--out", out)
     report: dict = {"seed": args.seed, "strategy": args.strategy, "stages": {}}
     stages = report["stages"]
 

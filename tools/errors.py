@@ -67,12 +67,24 @@ def check_output(option: str, path, inputs=()) -> None:
         for part in parts:
             if target == part.resolve() or part.resolve() in target.parents:
                 raise ToolError(f"{option} {path} would overwrite the input {part}: choose another path")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise ToolError(f"{option} {path}: cannot make its folder ({e.strerror})") from None
+    make_folder(option, path.parent, of=path)
     if path.is_dir():
         raise ToolError(f"{option} {path}: is a folder, not a file name")
+
+
+def make_folder(option: str, folder, of=None) -> None:
+    """Make ``folder`` (and its parents) for the output ``option`` names, before any work is done.
+
+    Raises:
+        ToolError: naming ``option`` and the path given (``of``, when the folder is its parent).
+    """
+    from pathlib import Path
+
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        what = f"{of}: cannot make its folder" if of is not None else f"{folder}: cannot make the folder"
+        raise ToolError(f"{option} {what} ({e.strerror})") from None
 
 
 def check_recording(path) -> None:

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from tools.argtypes import positive, rng_seed
+from tools.errors import ToolError, make_folder
 from tools.rig import TEE_SPEC
 
 
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     arm_config = DynamixelConfig.from_yaml(args.arm_config).reordered(robot.joint_names)
     # before the hardware is opened: a setting it refuses ends the pick here (the command line prints it)
     loop_config = ActiveConfig(max_views=args.max_views, seed=args.seed, depth_edge_jump=args.depth_edge_jump)
-    args.out.mkdir(parents=True, exist_ok=True)
+    make_folder("--out", args.out)
     t_start = time.perf_counter()
 
     def progress(line: str) -> None:
@@ -124,7 +125,6 @@ def run(args: argparse.Namespace) -> int:
 def _check_in_reach(cell, robot, path) -> None:
     """Refuse a bin no part of which the arm reaches: a cell file in millimetres, or in another frame."""
     from planning.grasp_planner import shoulder_reach
-    from tools.errors import ToolError
 
     shoulder, reach = shoulder_reach(robot)
     T = cell.T_base_box
@@ -142,7 +142,6 @@ def _check_in_reach(cell, robot, path) -> None:
 def _check_graspable(template, robot) -> None:
     """Refuse a target that no part of can fit between the open fingers, before the rig moves."""
     from planning.grasps import gripper_geometry, max_graspable_radius
-    from tools.errors import ToolError
 
     widest = max_graspable_radius(gripper_geometry(robot))
     radii = sorted(n.radius_m for n in template.graph.nodes)

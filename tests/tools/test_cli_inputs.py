@@ -58,6 +58,18 @@ def test_outputs_that_would_overwrite_an_input_or_cannot_be_written_are_refused_
     assert "--png" in capsys.readouterr().err and not (tmp_path / "a.json").exists()
 
 
+@pytest.mark.parametrize("command", [["demo", "--out"], ["parse", "CLOUD", "--json"]])
+def test_an_output_whose_folder_cannot_be_made_is_refused_naming_the_option(tmp_path, cloud, capsys, command):
+    """A file where the output's folder would go: one line naming the option and the path, before any work."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    out = blocker / "sub" / "out.json"
+    argv = [str(cloud) if a == "CLOUD" else a for a in command]
+    assert main([*argv, str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and f"{command[-1]} {out}" in err and "cannot make" in err
+
+
 @pytest.mark.parametrize(
     "text, message",
     [
