@@ -377,6 +377,11 @@ _CANDIDATES = 3  # distinct hypotheses tried in turn, best first, before a draw 
 _CANDIDATE_SUPPORT = 3.0  # ... when the first one that failed held this many times min_inliers
 _REFIT_POINTS = 1500
 _REFIT_ITERATIONS = 4
+# points a cylinder's model explains, inside its extent, cannot turn it by much: a refit on them
+# turned by more than this is one whose axis its points do not determine (a short patch under
+# noise: measured at 0.3 px, fits 40-78 mm long turned 2-6.5 degrees by 2-9 % more points, 0.6-3.9
+# degrees from the truth -> 3.1-6.1), and is not kept
+_CLAIM_MIN_COS = np.cos(np.radians(2.0))
 _PARTNER_SE = 1.0  # see refit_at_junctions
 _SEEN_THROUGH = 0.1  # see extend_along_axes
 
@@ -1149,6 +1154,20 @@ def _share_junctions(points, normals, taken, fits, distance_m, cos_min, max_gap_
     return out
 
 
+def _past_mitre(p: np.ndarray, f: CylinderFit, g: CylinderFit, band_m: float) -> np.ndarray:
+    """Which of the points ``p`` are evidence for ``f``'s junction partner ``g``, not ``f``: inside
+    ``g``'s volume (its radius and ``band_m`` of its axis, within its extent and up to its radius
+    past the junction: a part fitted short of the bend still closes it), on its side of the mitre
+    planes (from the junction, farther along ``g``'s axis than along ``f``'s)."""
+    _, tj, o = _junction(f, g)
+    lo = min(-0.5 * g.length_m, tj - g.radius_m) - band_m
+    hi = max(0.5 * g.length_m, tj + g.radius_m) + band_m
+    t = (p - g.center) @ g.axis
+    d = point_line_distance(p, g.center, g.axis)
+    beyond = np.abs((p - o) @ f.axis) < np.abs((p - o) @ g.axis)
+    return (d < g.radius_m + band_m) & (t >= lo) & (t <= hi) & beyond
+
+
 def refit_at_junctions(
     fits: list[CylinderFit],
     points: np.ndarray,
@@ -1212,18 +1231,7 @@ def refit_at_junctions(
         p = points[f.inliers]
         inside = np.zeros(len(p), bool)
         for j in js:
-            g = fits[j]
-            _, tj, o = _junction(f, g)
-            # the partner's volume reaches the junction and its radius beyond: a part fitted
-            # short of the bend still closes it
-            lo = min(-0.5 * g.length_m, tj - g.radius_m) - band_m
-            hi = max(0.5 * g.length_m, tj + g.radius_m) + band_m
-            t = (p - g.center) @ g.axis
-            d = point_line_distance(p, g.center, g.axis)
-            # the partner's side of the mitre planes: from the junction, farther along its axis
-            # than along this one's
-            beyond = np.abs((p - o) @ f.axis) < np.abs((p - o) @ g.axis)
-            inside |= (d < g.radius_m + band_m) & (t >= lo) & (t <= hi) & beyond
+            inside |= _past_mitre(p, f, fits[j], band_m)
         keep = f.inliers[~inside]
         if len(keep) < min_inliers or not inside.any():
             continue
@@ -1271,13 +1279,14 @@ def refit_at_junctions(
     if normals is None or not lost:
         return out
     return _hand_over_at_elbows(
-        out, lost, partners, points, normals, rays, weights, band_m, cos_min, loss_scale_m, min_inliers,
-        radius_min_m, radius_max_m, same_size_m, rng,
+        out, lost, partners, points, normals=normals, rays=rays, weights=weights, band_m=band_m, cos_min=cos_min,
+        loss_scale_m=loss_scale_m, min_inliers=min_inliers, radius_min_m=radius_min_m, radius_max_m=radius_max_m,
+        same_size_m=same_size_m, rng=rng,
     )  # fmt: skip
 
 
 def _hand_over_at_elbows(
-    fits, lost, partners, points, normals, rays, weights, band_m, cos_min, loss_scale_m, min_inliers,
+    fits, lost, partners, points, *, normals, rays, weights, band_m, cos_min, loss_scale_m, min_inliers,
     radius_min_m, radius_max_m, same_size_m, rng,
 ) -> list[CylinderFit]:  # fmt: skip
     """At an elbow, the points one arm's junction refit left out (``lost``, per fit) go to the other.
@@ -1337,6 +1346,100 @@ def _elbow(f: CylinderFit, g: CylinderFit, points, band_m: float, same_size_m: f
         if t.min() < -reach and t.max() > reach:
             return False
     return True
+
+
+def claim_free_points(
+    fits: list[CylinderFit],
+    points: np.ndarray,
+    normals: np.ndarray,
+    candidates: list[np.ndarray],
+    pairs: list[tuple[int, int]],
+    *,
+    band_m: float,
+    cos_min: float,
+    loss_scale_m: float,
+    radius_min_m: float,
+    radius_max_m: float,
+    rng: np.random.Generator,
+    rays: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
+    min_gain: int = 10,
+) -> list[CylinderFit]:
+    """Each cylinder takes the points of its own surface that nobody holds, and is refitted.
+
+    The extraction takes out of the pool, with each cylinder it accepts, every point its surface
+    explains (a wider band, any normal), so that its noisy fringe does not come back as a spurious
+    cylinder; what of that belonged to another part stays nobody's. Under noise the band is wide
+    (14-22 mm at 0.3 px) and the arm of an elbow found second, or a cross's run, loses its wall
+    near the first one's there for good (``bench perception`` at 0.3 px, an elbow arm of 1514
+    voxels: 386 of them nobody's, its axis 2.3 degrees off, 0.5 fitted on all of its own, 0.6 once
+    it took them). Once every cylinder and junction is known, each takes, of ``candidates[i]``
+    (points nobody holds, of its clusters), those inside its extent that pass its inlier checks
+    (band, normal, facing the sensor) and do not lie past a junction partner's mitre planes
+    (:func:`_past_mitre`); a point two want goes to the surface nearer it. A cylinder that gains
+    ``min_gain`` points or more is refitted, as :func:`refit_at_junctions` does, on its points but
+    those past its partners' mitre planes, and keeps the refit when its radius stays in range and
+    its axis turned by 2 degrees at most (``_CLAIM_MIN_COS``).
+
+    Returns:
+        The fits, those that gained refitted (center the middle of the inliers' extent).
+    """
+    partners: dict[int, list[int]] = {}
+    for i, j in pairs:
+        partners.setdefault(i, []).append(j)
+        partners.setdefault(j, []).append(i)
+
+    def past_partners(i: int, idx: np.ndarray) -> np.ndarray:
+        past = np.zeros(len(idx), bool)
+        for j in partners.get(i, []):
+            past |= _past_mitre(points[idx], fits[i], fits[j], band_m)
+        return past
+
+    none = np.zeros(0, np.int64)
+    wants, residual, wanter = [none], [np.zeros(0)], [none]  # per cylinder: the points it wants
+    for i, (f, cand) in enumerate(zip(fits, candidates, strict=True)):
+        if len(cand) == 0:
+            continue
+        ray = None if rays is None else rays[cand]
+        ok, t, _, d = _inliers(points[cand], normals[cand], f.center, f.axis, f.radius_m, band_m, cos_min, ray)
+        u = (points[f.inliers] - f.center) @ f.axis
+        ok &= (t >= u.min()) & (t <= u.max())
+        ok[ok] = ~past_partners(i, cand[ok])
+        wants.append(cand[ok])
+        residual.append(np.abs(d[ok] - f.radius_m))
+        wanter.append(np.full(ok.sum(), i))
+    wants, residual, wanter = map(np.concatenate, (wants, residual, wanter))
+    if len(wants) == 0:
+        return list(fits)
+    order = np.lexsort((residual, wants))  # by point, the nearest surface first
+    first = np.r_[True, np.diff(wants[order]) != 0]
+    wants, wanter = wants[order][first], wanter[order][first]
+    out = list(fits)
+    for i in np.unique(wanter).tolist():
+        gain = wants[wanter == i]
+        if len(gain) < min_gain:
+            continue
+        f = fits[i]
+        idx = np.union1d(f.inliers, gain)
+        c, a, r = _refine_on(
+            points,
+            rays,
+            weights,
+            idx[~past_partners(i, idx)],
+            _REFIT_POINTS,
+            f.center,
+            f.axis,
+            f.radius_m,
+            loss_scale_m,
+            rng,
+            _REFIT_ITERATIONS,
+        )
+        if not radius_min_m <= r <= radius_max_m or abs(a @ f.axis) < _CLAIM_MIN_COS:
+            continue
+        t = (points[idx] - c) @ a
+        lo, hi = float(t.min()), float(t.max())
+        out[i] = replace(f, center=c + a * 0.5 * (lo + hi), axis=a, radius_m=r, length_m=hi - lo, inliers=idx)
+    return out
 
 
 def extend_along_axes(

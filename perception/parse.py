@@ -16,6 +16,7 @@ import numpy as np
 from perception.clusters import euclidean_clusters
 from perception.cylinders import (
     arc_supported,
+    claim_free_points,
     closest_offsets,
     extend_along_axes,
     extract_cylinders,
@@ -486,6 +487,23 @@ def parse_scene(
             normals=normals,
             cos_min=cos_inlier,
             same_size_m=yc.merge_radius_m,
+        )
+    if yc.claim_free and merged:
+        free = np.setdiff1d(np.flatnonzero(point_cluster >= 0), np.concatenate([f.inliers for f in merged]))
+        merged = claim_free_points(
+            merged,
+            vox,
+            normals,
+            [free[np.isin(point_cluster[free], grp)] for grp in cluster_groups],
+            junctions,
+            band_m=distance,
+            cos_min=cos_inlier,
+            loss_scale_m=distance,
+            radius_min_m=yc.radius_min_m,
+            radius_max_m=yc.radius_max_m,
+            rng=rng,
+            rays=rays,
+            weights=counts,
         )
     timings["cylinders"] = time.perf_counter() - t
 

@@ -194,6 +194,15 @@ class CylinderConfig(_Stage):
     ``--seed 1 --scenes 30`` 0.36 -> 0.32, 0.55 -> 0.51, 0.69 -> 0.62, 2.01 -> 1.68 degrees at 0.1
     to 0.3 px, on ``--seed 3`` 0.19 -> 0.16, 0.35 -> 0.30, 1.32 -> 1.21 at 0.1, 0.16, 0.3 px;
     unchanged noise-free, and the rest unchanged or better)."""
+    claim_free: bool = True
+    """Last, each cylinder takes the points of its surface, inside its extent, that nobody holds,
+    and is refitted (:func:`perception.cylinders.claim_free_points`): the extraction took them out
+    of the pool with another cylinder's wide band (an elbow's second arm, a cross's run near the
+    other one). Measured on the ``activepick bench perception`` scenes: axis p90 0.50 -> 0.47 and
+    1.38 -> 1.27 degrees at 0.19 and 0.3 px (elbows' arms 1.83 -> 1.64, crosses' runs 1.42 ->
+    1.21 at 0.3 px), the rest within 0.01; on ``--seed 1 --scenes 30`` 0.55 -> 0.50 and 1.58 ->
+    1.39 at 0.16 and 0.3 px, found 89.7 -> 89.2 % at 0.3 px; on ``--seed 3`` 0.55 -> 0.48 and
+    1.22 -> 0.95 at 0.19 and 0.3 px; the T and found otherwise unchanged; 10-20 ms a parse."""
     junction_gap_m: float = Field(0.01, ge=0)
     """Cylinders in different clusters whose axes pass within this of each other, inside both
     extents, are parts of one object (a T or an elbow cut at its junction by the normal check)."""

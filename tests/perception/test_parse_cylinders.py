@@ -490,6 +490,89 @@ def test_at_an_elbow_the_points_one_arm_leaves_out_past_the_mitre_planes_go_to_t
     assert _angle_deg(out[1].axis, y) < 0.5 and _angle_deg(out[0].axis, x) < 0.5
 
 
+def _seen_pipe(rng, length_m, r=0.03, sigma_m=0.003):
+    """A pipe along x 0.9 m in front of the camera: points, their rays and (true) radial normals."""
+    c = np.array([0.0, 0.0, 0.9])
+    points, _ = view_cylinder(c, [1.0, 0, 0], r, length_m, sigma_m / 0.81, rng)
+    radial = (points - c) * [0, 1.0, 1.0]
+    return points, points / np.linalg.norm(points, axis=1)[:, None], radial / np.linalg.norm(radial, axis=1)[:, None]
+
+
+def test_a_cylinder_takes_the_points_of_its_surface_nobody_holds_inside_its_extent_and_is_refitted():
+    """A pipe whose one flank over half its length another cylinder's band took out of the pool,
+    its fit leaning 1.5 degrees: it takes those points back (none past its ends) and the refit
+    comes within 0.3 degree and 1 mm of the truth."""
+    from perception.cylinders import CylinderFit, claim_free_points
+
+    rng = np.random.default_rng(5)
+    points, rays, normals = _seen_pipe(rng, 0.3)
+    t, y = points[:, 0], points[:, 1]
+    inside = np.abs(t) < 0.1
+    taken_away = inside & (t < 0) & (y > 0)
+    lean = np.array([np.cos(np.radians(1.5)), np.sin(np.radians(1.5)), 0.0])
+    fit = CylinderFit(np.array([0.0, 0, 0.9]), lean, 0.03, 0.2, np.flatnonzero(inside & ~taken_away), 180.0, 0.0)
+    kw = dict(band_m=0.009, cos_min=np.cos(np.radians(30)), loss_scale_m=0.009, radius_min_m=0.008, radius_max_m=0.1)
+    (out,) = claim_free_points(
+        [fit], points, normals, [np.flatnonzero(~inside | taken_away)], [], rng=rng, rays=rays, **kw
+    )
+    assert np.isin(np.flatnonzero(taken_away), out.inliers).mean() > 0.95
+    # past its ends (by more than the lean and the depth noise move points along its axis) it takes none
+    assert not np.isin(np.flatnonzero(np.abs(t) > 0.102), out.inliers).any()
+    assert _angle_deg(out.axis, np.array([1.0, 0, 0])) < 0.3 and abs(out.radius_m - 0.03) < 0.001
+
+
+def test_a_refit_on_free_points_that_turns_a_short_fit_by_more_than_2_degrees_is_not_kept():
+    """A 3 cm patch of a pipe, its fit 4 degrees off: the points it would take turn it by more than
+    the points of its own surface can (its axis is not determined by them): it stays as it was."""
+    from perception.cylinders import CylinderFit, claim_free_points
+
+    rng = np.random.default_rng(6)
+    points, rays, normals = _seen_pipe(rng, 0.03)
+    off = np.array([np.cos(np.radians(4)), np.sin(np.radians(4)), 0.0])
+    fit = CylinderFit(np.array([0.0, 0, 0.9]), off, 0.03, 0.03, np.flatnonzero(points[:, 1] < 0), 180.0, 0.0)
+    kw = dict(band_m=0.009, cos_min=0.0, loss_scale_m=0.009, radius_min_m=0.008, radius_max_m=0.1)
+    (out,) = claim_free_points(
+        [fit], points, normals, [np.flatnonzero(points[:, 1] >= 0)], [], rng=rng, rays=rays, **kw
+    )
+    assert out is fit
+
+
+def test_at_an_elbow_each_arm_takes_the_free_points_of_its_own_wall_not_the_other_arms():
+    """The fat elbow of the junction tests, a third of each arm's points nobody's: near the corner
+    they pass both arms' checks; each arm takes its own (past the other's mitre planes, or nearer its
+    surface), over 95 % of them, and under 3 % of what it takes is the other's."""
+    from perception.cylinders import CylinderFit, claim_free_points, point_line_distance
+
+    rng = np.random.default_rng(7)
+    r, arm = 0.04, 0.09
+    x, y, z = np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0])
+
+    def wall(axis, other, n):
+        phi, t = rng.uniform(0.15, np.pi - 0.15, n), rng.uniform(-r, arm, n)
+        e = np.cross(z, axis)
+        p = t[:, None] * axis + r * (np.cos(phi)[:, None] * e + np.sin(phi)[:, None] * z)
+        return p[point_line_distance(p, np.zeros(3), other) > r]
+
+    first, second = wall(x, y, 4000), wall(y, x, 4000)
+    points = np.vstack([first, second])
+    on_second = np.arange(len(points)) >= len(first)
+    points[:, 2] += 0.004 * rng.standard_normal(len(points))
+    rays = np.tile([0.0, 0.0, -1.0], (len(points), 1))
+    radial = np.where(on_second[:, None], points * [1.0, 0, 1.0], points * [0, 1.0, 1.0])
+    normals = radial / np.linalg.norm(radial, axis=1)[:, None]
+    free = rng.uniform(size=len(points)) < 1 / 3
+    fits = [
+        CylinderFit(0.5 * (arm - r) * axis, axis, r, arm + r, np.flatnonzero(~free & (on_second == k)), 180.0, 0.0)
+        for k, axis in enumerate((x, y))
+    ]
+    kw = dict(band_m=0.012, cos_min=0.0, loss_scale_m=0.012, radius_min_m=0.008, radius_max_m=0.1)
+    out = claim_free_points(fits, points, normals, [np.flatnonzero(free)] * 2, [(0, 1)], rng=rng, rays=rays, **kw)
+    for k, f in enumerate(out):
+        gained = np.setdiff1d(f.inliers, fits[k].inliers)
+        assert (on_second[gained] == k).mean() > 0.97
+        assert np.isin(np.flatnonzero(free & (on_second == k)), gained).mean() > 0.95
+
+
 def test_points_on_the_side_of_a_cylinder_its_sensor_could_not_see_are_not_its_inliers():
     # a 30 mm pipe 0.9 m from the camera, 3 mm depth noise (band 2.5 sigma): every point the
     # camera saw stays an inlier; points on the far side (another surface inside the band there:
@@ -742,3 +825,17 @@ def test_a_pipe_in_line_beyond_a_gap_the_camera_saw_through_is_not_taken():
     assert (owner == 1).sum() > 100  # the pipe beyond passes the other checks
     (out,), (took,) = _extend(fit, vox, normals, np.flatnonzero(owner == 1), rays, w)
     assert out is fit and len(took) == 0
+
+
+def test_no_free_point_a_cylinder_wants_leaves_the_fits_as_they_are():
+    from perception.cylinders import CylinderFit, claim_free_points
+
+    rng = np.random.default_rng(8)
+    points, rays, normals = _seen_pipe(rng, 0.2)
+    fit = CylinderFit(np.array([0.0, 0, 0.9]), np.array([1.0, 0, 0]), 0.03, 0.2, np.arange(len(points)), 180.0, 0.0)
+    far = points + [0.0, 0.0, 0.2]  # a surface 20 cm behind: no candidate passes the band
+    kw = dict(band_m=0.009, cos_min=0.0, loss_scale_m=0.009, radius_min_m=0.008, radius_max_m=0.1)
+    both = np.vstack([points, far])
+    for candidates in ([np.zeros(0, np.int64)], [np.arange(len(points), len(both))]):
+        (out,) = claim_free_points([fit], both, np.vstack([normals] * 2), candidates, [], rng=rng, **kw)
+        assert out is fit
