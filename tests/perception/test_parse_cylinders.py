@@ -410,28 +410,42 @@ def test_junction_refit_keeps_a_run_fitted_on_its_own_wall_where_it_was(seed):
     assert abs(out[0].radius_m - r) < 2e-4 and np.linalg.norm(out[0].center) < 5e-4
 
 
+def _fat_elbow(rng, r=0.04, arm=0.09, n=4000):
+    """A fat elbow seen from above, arms along x and y meeting at the origin, depth noise 4 mm
+    along the (vertical) rays: points, which are the second arm's, rays, each arm's radial normals."""
+    from perception.cylinders import point_line_distance
+
+    z = np.array([0, 0, 1.0])
+
+    def wall(axis, other):
+        """The visible (upper) wall of one arm, from r behind the corner to its end, outside the other."""
+        phi, t = rng.uniform(0.15, np.pi - 0.15, n), rng.uniform(-r, arm, n)
+        e = np.cross(z, axis)
+        p = t[:, None] * axis + r * (np.cos(phi)[:, None] * e + np.sin(phi)[:, None] * z)
+        return p[point_line_distance(p, np.zeros(3), other) > r]
+
+    x, y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    first, second = wall(x, y), wall(y, x)
+    points = np.vstack([first, second])
+    on_second = np.arange(len(points)) >= len(first)
+    points[:, 2] += 0.004 * rng.standard_normal(len(points))
+    rays = np.tile([0.0, 0.0, -1.0], (len(points), 1))
+    radial = np.where(on_second[:, None], points * [1.0, 0, 1.0], points * [0, 1.0, 1.0])
+    return points, on_second, rays, radial / np.linalg.norm(radial, axis=1)[:, None]
+
+
 def test_junction_refit_leaves_out_the_partners_wall_past_the_mitre_planes_only():
     """A fat elbow seen from above, noise as at 0.3 px: an arm fitted with the other arm's wall
     near the corner (inside its wide band) leans toward it. The points past the mitre planes are
     the other arm's, and the refit without them is kept; the arm's own wall near the corner,
     inside the partner's band, stays evidence (leaving out the partner's whole band took it too,
     and the refit on the rest kept a 1.7-degree lean)."""
-    from perception.cylinders import CylinderFit, _inliers, point_line_distance, refit_at_junctions
+    from perception.cylinders import CylinderFit, _inliers, refit_at_junctions
 
     rng = np.random.default_rng(3)
     r, arm, band = 0.04, 0.09, 0.012
     x, y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
-
-    def wall(axis, other, n):
-        """The visible (upper) wall of one arm, from r behind the corner to its end, outside the other."""
-        phi, t = rng.uniform(0.15, np.pi - 0.15, n), rng.uniform(-r, arm, n)
-        e = np.cross([0, 0, 1.0], axis)
-        p = t[:, None] * axis + r * (np.cos(phi)[:, None] * e + np.sin(phi)[:, None] * np.array([0, 0, 1.0]))
-        return p[point_line_distance(p, np.zeros(3), other) > r]
-
-    points = np.vstack([wall(x, y, 4000), wall(y, x, 4000)])
-    points[:, 2] += 0.004 * rng.standard_normal(len(points))  # depth noise along the (vertical) rays
-    rays = np.tile([0.0, 0.0, -1.0], (len(points), 1))
+    points, _, rays, _ = _fat_elbow(rng, r, arm)
     normals = points * [0, 1.0, 1.0]  # the first arm's radial directions pass its normal check
     normals /= np.linalg.norm(normals, axis=1)[:, None]
     lean = np.array([np.cos(np.radians(2)), np.sin(np.radians(2)), 0.0])
@@ -451,25 +465,12 @@ def test_at_an_elbow_the_points_one_arm_leaves_out_past_the_mitre_planes_go_to_t
     """The fat elbow above, its second arm found short of the corner (the first one, found
     through it, had its wall there): the points the first arm's refit leaves out are the second
     one's, which takes them and reaches the corner; neither keeps the other's wall."""
-    from perception.cylinders import CylinderFit, _inliers, point_line_distance, refit_at_junctions
+    from perception.cylinders import CylinderFit, _inliers, refit_at_junctions
 
     rng = np.random.default_rng(3)
     r, arm, band = 0.04, 0.09, 0.012
-    x, y, z = np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0])
-
-    def wall(axis, other, n):
-        phi, t = rng.uniform(0.15, np.pi - 0.15, n), rng.uniform(-r, arm, n)
-        e = np.cross(z, axis)
-        p = t[:, None] * axis + r * (np.cos(phi)[:, None] * e + np.sin(phi)[:, None] * z)
-        return p[point_line_distance(p, np.zeros(3), other) > r]
-
-    first, second = wall(x, y, 4000), wall(y, x, 4000)
-    points = np.vstack([first, second])
-    on_second = np.arange(len(points)) >= len(first)
-    points[:, 2] += 0.004 * rng.standard_normal(len(points))  # depth noise along the (vertical) rays
-    rays = np.tile([0.0, 0.0, -1.0], (len(points), 1))
-    radial = np.where(on_second[:, None], points * [1.0, 0, 1.0], points * [0, 1.0, 1.0])
-    normals = radial / np.linalg.norm(radial, axis=1)[:, None]
+    x, y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    points, on_second, rays, normals = _fat_elbow(rng, r, arm)
     lean = np.array([np.cos(np.radians(2)), np.sin(np.radians(2)), 0.0])
     c0 = 0.5 * (arm - r) * x
     took = np.flatnonzero(_inliers(points, normals, c0, lean, r, band, 0.0, rays)[0] & (points @ x > -r))
@@ -541,25 +542,12 @@ def test_at_an_elbow_each_arm_takes_the_free_points_of_its_own_wall_not_the_othe
     """The fat elbow of the junction tests, a third of each arm's points nobody's: near the corner
     they pass both arms' checks; each arm takes its own (past the other's mitre planes, or nearer its
     surface), over 95 % of them, and under 3 % of what it takes is the other's."""
-    from perception.cylinders import CylinderFit, claim_free_points, point_line_distance
+    from perception.cylinders import CylinderFit, claim_free_points
 
     rng = np.random.default_rng(7)
     r, arm = 0.04, 0.09
-    x, y, z = np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0])
-
-    def wall(axis, other, n):
-        phi, t = rng.uniform(0.15, np.pi - 0.15, n), rng.uniform(-r, arm, n)
-        e = np.cross(z, axis)
-        p = t[:, None] * axis + r * (np.cos(phi)[:, None] * e + np.sin(phi)[:, None] * z)
-        return p[point_line_distance(p, np.zeros(3), other) > r]
-
-    first, second = wall(x, y, 4000), wall(y, x, 4000)
-    points = np.vstack([first, second])
-    on_second = np.arange(len(points)) >= len(first)
-    points[:, 2] += 0.004 * rng.standard_normal(len(points))
-    rays = np.tile([0.0, 0.0, -1.0], (len(points), 1))
-    radial = np.where(on_second[:, None], points * [1.0, 0, 1.0], points * [0, 1.0, 1.0])
-    normals = radial / np.linalg.norm(radial, axis=1)[:, None]
+    x, y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    points, on_second, rays, normals = _fat_elbow(rng, r, arm)
     free = rng.uniform(size=len(points)) < 1 / 3
     fits = [
         CylinderFit(0.5 * (arm - r) * axis, axis, r, arm + r, np.flatnonzero(~free & (on_second == k)), 180.0, 0.0)
@@ -831,9 +819,9 @@ def test_no_free_point_a_cylinder_wants_leaves_the_fits_as_they_are():
     from perception.cylinders import CylinderFit, claim_free_points
 
     rng = np.random.default_rng(8)
-    points, rays, normals = _seen_pipe(rng, 0.2)
+    points, _, normals = _seen_pipe(rng, 0.2)
     fit = CylinderFit(np.array([0.0, 0, 0.9]), np.array([1.0, 0, 0]), 0.03, 0.2, np.arange(len(points)), 180.0, 0.0)
-    far = points + [0.0, 0.0, 0.2]  # a surface 20 cm behind: no candidate passes the band
+    far = points + np.array([0.0, 0.0, 0.2])  # a surface 20 cm behind: no candidate passes the band
     kw = dict(band_m=0.009, cos_min=0.0, loss_scale_m=0.009, radius_min_m=0.008, radius_max_m=0.1)
     both = np.vstack([points, far])
     for candidates in ([np.zeros(0, np.int64)], [np.arange(len(points), len(both))]):
