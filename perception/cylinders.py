@@ -7,6 +7,11 @@ agreement of the point normal with the radial direction) with a few matrix produ
 is refined by robust least squares on every candidate point, its radius corrected for the outward
 bias that noise gives a geometric fit, and accepted only if its inliers cover enough arc of the
 circle. Several cylinders are taken out of one cluster in turn.
+
+Once every cluster's cylinders are known, the parse merges the pieces of one pipe
+(:func:`merge_collinear`), extends pipes over what an occluder cut off (:func:`extend_along_axes`),
+refits the parts that meet without each other's points (:func:`refit_at_junctions`), and lets each
+cylinder take the points of its surface nobody holds (:func:`claim_free_points`).
 """
 
 from __future__ import annotations
@@ -23,8 +28,10 @@ __all__ = [
     "CylinderFit",
     "arc_coverage_deg",
     "arc_supported",
+    "claim_free_points",
     "closest_offsets",
     "cylinder_hypotheses",
+    "extend_along_axes",
     "extract_cylinders",
     "merge_collinear",
     "narrow_arc_factor",
