@@ -202,7 +202,8 @@ class CylinderConfig(_Stage):
     1.38 -> 1.27 degrees at 0.19 and 0.3 px (elbows' arms 1.83 -> 1.64, crosses' runs 1.42 ->
     1.21 at 0.3 px), the rest within 0.01; on ``--seed 1 --scenes 30`` 0.55 -> 0.50 and 1.58 ->
     1.39 at 0.16 and 0.3 px, found 89.7 -> 89.2 % at 0.3 px; on ``--seed 3`` 0.55 -> 0.48 and
-    1.22 -> 0.95 at 0.19 and 0.3 px; the T and found otherwise unchanged; 10-20 ms a parse."""
+    1.22 -> 0.95 at 0.19 and 0.3 px; the T and found otherwise unchanged, and so are the views
+    ``bench active`` takes; 10-20 ms a parse."""
     junction_gap_m: float = Field(0.01, ge=0)
     """Cylinders in different clusters whose axes pass within this of each other, inside both
     extents, are parts of one object (a T or an elbow cut at its junction by the normal check)."""
