@@ -1161,6 +1161,13 @@ def _share_junctions(points, normals, taken, fits, distance_m, cos_min, max_gap_
     return out
 
 
+def _moved(f: CylinderFit, points: np.ndarray, idx: np.ndarray, c, a, r) -> CylinderFit:
+    """``f`` refitted to the model (c, a, r) on the inliers ``idx``, centred on their extent along ``a``."""
+    t = (points[idx] - c) @ a
+    lo, hi = float(t.min()), float(t.max())
+    return replace(f, center=c + a * 0.5 * (lo + hi), axis=a, radius_m=r, length_m=hi - lo, inliers=idx)
+
+
 def _past_mitre(p: np.ndarray, f: CylinderFit, g: CylinderFit, band_m: float) -> np.ndarray:
     """Which of the points ``p`` are evidence for ``f``'s junction partner ``g``, not ``f``: inside
     ``g``'s volume (its radius and ``band_m`` of its axis, within its extent and up to its radius
@@ -1273,16 +1280,7 @@ def refit_at_junctions(
         if outward[inside].mean() <= _PARTNER_SE * se:
             continue
         lost[i] = f.inliers[inside]
-        t = (p - c) @ a
-        lo, hi = float(t.min()), float(t.max())
-        out[i] = replace(
-            f,
-            center=c + a * 0.5 * (lo + hi),
-            axis=a,
-            radius_m=r,
-            length_m=hi - lo,
-            rms_m=float(np.sqrt(np.mean(res**2))),
-        )
+        out[i] = replace(_moved(f, points, f.inliers, c, a, r), rms_m=float(np.sqrt(np.mean(res**2))))
     if normals is None or not lost:
         return out
     return _hand_over_at_elbows(
@@ -1335,9 +1333,7 @@ def _hand_over_at_elbows(
             )
             if not radius_min_m <= r <= radius_max_m:
                 continue
-        t = (points[idx] - c) @ a
-        lo, hi = float(t.min()), float(t.max())
-        out[k] = replace(f, center=c + a * 0.5 * (lo + hi), axis=a, radius_m=r, length_m=hi - lo, inliers=idx)
+        out[k] = _moved(f, points, idx, c, a, r)
     return out
 
 
@@ -1443,9 +1439,7 @@ def claim_free_points(
         )
         if not radius_min_m <= r <= radius_max_m or abs(a @ f.axis) < _CLAIM_MIN_COS:
             continue
-        t = (points[idx] - c) @ a
-        lo, hi = float(t.min()), float(t.max())
-        out[i] = replace(f, center=c + a * 0.5 * (lo + hi), axis=a, radius_m=r, length_m=hi - lo, inliers=idx)
+        out[i] = _moved(f, points, idx, c, a, r)
     return out
 
 
