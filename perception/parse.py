@@ -448,13 +448,18 @@ def parse_scene(
     )
     cluster_groups = [[fit_cluster[g] for g in grp] for grp in groups]
     cos_inlier = np.cos(np.radians(yc.normal_angle_deg))
+    clustered = np.flatnonzero(point_cluster >= 0)
+
+    def nobodys(fits: list) -> np.ndarray:
+        """The clustered points no cylinder holds."""
+        return np.setdiff1d(clustered, np.concatenate([f.inliers for f in fits]))
+
     if yc.extend_pieces and merged:
-        free = np.setdiff1d(np.flatnonzero(point_cluster >= 0), np.concatenate([f.inliers for f in merged]))
         merged, pieces = extend_along_axes(
             merged,
             vox,
             normals,
-            free,
+            nobodys(merged),
             band_m=distance,
             cos_min=cos_inlier,
             reach_m=yc.merge_gap_m,
@@ -489,7 +494,7 @@ def parse_scene(
             same_size_m=yc.merge_radius_m,
         )
     if yc.claim_free and merged:
-        free = np.setdiff1d(np.flatnonzero(point_cluster >= 0), np.concatenate([f.inliers for f in merged]))
+        free = nobodys(merged)
         merged = claim_free_points(
             merged,
             vox,
