@@ -168,10 +168,11 @@ def test_ctrl_c_ends_a_scan_after_the_view_in_hand_with_its_truth(tmp_path, monk
 
     monkeypatch.setattr(SimulatedArm, "move_to", move_to)
     rec = tmp_path / "rec"
+    before = signal.getsignal(signal.SIGINT)  # Python's own, or ignored in a background job
     assert main(["scan", "--sim", "--views", "5", "--out", str(rec), "--seed", "2", "--objects", "1"]) == 1
     assert "interrupted: " in capsys.readouterr().err
     assert len(read_recording(rec)) == 2 and len(read_truth(rec)["frames"]) == 2
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # Ctrl-C is Ctrl-C again
+    assert signal.getsignal(signal.SIGINT) is before  # Ctrl-C is what it was again
 
 
 def test_an_output_may_not_replace_a_recordings_own_files_or_the_scene_but_its_calibration(tmp_path, capsys):
