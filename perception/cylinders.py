@@ -17,7 +17,7 @@ cylinder take the points of its surface nobody holds (:func:`claim_free_points`)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -55,6 +55,8 @@ class CylinderFit:
         inliers: indices of the inlier points in the cloud the fit was made on.
         arc_deg: how much of the circle the inliers cover, degrees.
         rms_m: RMS of the inliers' radial residuals.
+        withheld: indices of the points that had left the extraction's pool before this fit was
+            found (an earlier fit's band took them, or a failed try): points it never had.
     """
 
     center: np.ndarray
@@ -64,6 +66,7 @@ class CylinderFit:
     inliers: np.ndarray
     arc_deg: float
     rms_m: float
+    withheld: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
 
 def perpendicular_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -537,14 +540,15 @@ def _refine_on(points, rays, weights, cand, cap, c, a, r, loss_scale_m, rng, ite
     return refine_cylinder(points[cand], c, a, r, loss_scale_m, ray, iterations=iterations, weights=weight)[:3]
 
 
-def _largest_run(t: np.ndarray, max_gap_m: float) -> np.ndarray:
-    """Mask of the largest group of axial coordinates with no gap wider than ``max_gap_m``."""
+def _largest_run(t: np.ndarray, max_gap_m: float, lowest: bool = False) -> np.ndarray:
+    """Mask of the largest (``lowest``: the first) group of axial coordinates with no gap wider
+    than ``max_gap_m``."""
     order = np.argsort(t)
     ts = t[order]
     breaks = np.flatnonzero(np.diff(ts) > max_gap_m)
     starts = np.r_[0, breaks + 1]
     ends = np.r_[breaks + 1, len(ts)]
-    k = int(np.argmax(ends - starts))
+    k = 0 if lowest else int(np.argmax(ends - starts))
     mask = np.zeros(len(t), bool)
     mask[order[starts[k] : ends[k]]] = True
     return mask
@@ -959,6 +963,7 @@ def extract_cylinders(
 
     free = np.arange(len(points))
     taken = np.zeros(len(points), bool)  # points that accepted cylinders took out of the pool
+    left_pool_at = np.full(len(points), np.inf)  # fit k never had the points with values below k
     fits: list[CylinderFit] = []
     failures = 0
     # a cluster that yields nothing at the first try is given up (clutter); one with cylinders
@@ -998,6 +1003,7 @@ def extract_cylinders(
         if found is None:
             failures += 1
             if refused is not None:  # never draw from the same points again
+                left_pool_at[refused] = np.minimum(left_pool_at[refused], len(fits) - 0.5)
                 free = np.setdiff1d(free, refused, assume_unique=True)
             continue
         c, a, r, idx, center, length, lo, hi, arc = found
@@ -1028,6 +1034,7 @@ def extract_cylinders(
             )
         )
         taken[free[explained]] = True
+        left_pool_at[free[explained]] = len(fits) - 1
         free = free[~explained]
     if refit_shared and not low_noise and len(fits) > 1:
         fits = _refit_shared(
@@ -1048,7 +1055,7 @@ def extract_cylinders(
         )
     if low_noise and len(fits) > 1:
         fits = _share_junctions(points, normals, np.flatnonzero(taken), fits, distance_m, cos_min, max_gap_m)
-    return fits
+    return [replace(f, withheld=np.flatnonzero(left_pool_at < k)) for k, f in enumerate(fits)]
 
 
 def _refit_shared(
@@ -1468,11 +1475,17 @@ def extend_along_axes(
     on ``bench perception``'s crosses at 0.3 px: runs fitted on 55-115 mm of 145-220 mm at 1.1-3.9
     degrees, their true surface alone giving 0.02-0.5). A piece counts when, within ``reach_m``
     past an end and beyond a gap in the surface (wider than two point spacings, the farthest
-    neighbouring voxel centroids lie apart: where the surface goes on without one, the extraction
-    had the points and left them), at least ``min_inliers`` of the ``free`` points (indices into
-    ``points``: no cylinder's) pass the inlier checks of the cylinder (distance, normal, facing
-    the sensor) in one run along its axis (no gap over ``max_gap_m``) covering ``min_arc_deg`` of
-    its circle; the cylinder refitted with it explains it as well as its own points (the piece's
+    neighbouring voxel centroids lie apart), at least ``min_inliers`` of the ``free`` points
+    (indices into ``points``: no cylinder's) pass the inlier checks of the cylinder (distance,
+    normal, facing the sensor) in one run along its axis (no gap over ``max_gap_m``) covering
+    ``min_arc_deg`` of its circle. Where the surface goes on without a gap, the extraction had
+    the points and left them, except those it never had (the fit's ``withheld``: an earlier
+    fit's band took them out of the pool); of these, the run from the end that lies on no other
+    cylinder's surface is a piece (measured at 0.3 px, ``--seed 0`` and ``--seed 1``: a cross's
+    run on 75 of 168 mm at 1.84 degrees took the rest and came within 0.32; without the
+    ``withheld`` condition a T's branch ran 80 mm on past its end, without the other surfaces'
+    an elbow's arm ran on over its partner's wall, 0.6 -> 3.4 degrees); the cylinder refitted
+    with it explains it as well as its own points (the piece's
     mean residual within 0.2 of the band: a coaxial surface of another radius is not the same
     pipe); and the sensor did not see through the gap: a pipe cannot go on where the points
     behind its surface were seen (another pipe lying in line beyond an empty gap; measured at
@@ -1489,7 +1502,7 @@ def extend_along_axes(
 
     spacing = _ARC_GAP_SPACINGS * spacing_m
 
-    def pieces(c, a, r, own, free):
+    def pieces(c, a, r, own, free, withheld, others):
         """The free points past the ends of ``own`` (along the axis ``a``) that make a piece."""
         t_own = (points[own] - c) @ a
         ok, t, _, _ = _inliers(points[free], normals[free], c, a, r, band_m, cos_min, rays[free])
@@ -1499,10 +1512,17 @@ def extend_along_axes(
             sel = np.flatnonzero(ok & (past > 0) & (past <= reach_m))
             if len(sel) < min_inliers:
                 continue
-            sel = sel[_largest_run(t[sel], max_gap_m)]
-            gap = float(past[sel].min())
-            if gap < spacing:  # no gap in the surface: the extraction left it
-                continue
+            run = sel[_largest_run(t[sel], max_gap_m)]
+            gap = float(past[run].min())
+            if gap < spacing:  # no gap in the surface: only what the extraction never had
+                sel = sel[np.isin(free[sel], withheld)]
+                if others and len(sel):
+                    on_other = _nearest_surface(points[free[sel]], normals[free[sel]], others, band_m, -1.0, band_m)[0]
+                    sel = sel[on_other < 0]
+                if not len(sel):
+                    continue
+                run = sel[_largest_run(past[sel], max_gap_m, lowest=True)]
+            sel = run
             if len(sel) < min_inliers or arc_coverage_deg(points[free[sel]], c, a, spacing) < min_arc_deg:
                 continue
             if near is None:
@@ -1518,7 +1538,8 @@ def extend_along_axes(
         g, piece = f, None
         # twice: the first refit brings a fit a degree or two off onto the far piece's edges
         for _ in range(2):
-            more = pieces(g.center, g.axis, g.radius_m, f.inliers, free)
+            others = [h for k, h in enumerate(out) if k != i]
+            more = pieces(g.center, g.axis, g.radius_m, f.inliers, free, f.withheld, others)
             if more is None:
                 break
             piece = more
@@ -1610,7 +1631,7 @@ def _refit(f, g, points, loss_scale_m, rays, weights, spacing_m) -> CylinderFit:
     ga = g.axis if g.axis @ f.axis > 0 else -g.axis
     a = w * f.axis + (1 - w) * ga
     a /= np.linalg.norm(a)
-    return _make_fit(
+    fit = _make_fit(
         points,
         rays,
         weights,
@@ -1621,3 +1642,4 @@ def _refit(f, g, points, loss_scale_m, rays, weights, spacing_m) -> CylinderFit:
         loss_scale_m,
         spacing_m,
     )
+    return replace(fit, withheld=np.union1d(f.withheld, g.withheld))

@@ -413,7 +413,7 @@ def parse_scene(
             refit_shared=yc.refit_shared,
         )
         for f in sub:
-            fits.append(replace(f, inliers=idx[f.inliers]))
+            fits.append(replace(f, inliers=idx[f.inliers], withheld=idx[f.withheld]))
             fit_cluster.append(k)
     merged, groups = merge_collinear(
         fits,

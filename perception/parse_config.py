@@ -193,7 +193,11 @@ class CylinderConfig(_Stage):
     -> 1.42 at 0.19 and 0.3 px, found 95.8 -> 96.5 % at 0.16 px, the T 95 -> 100 % at 0.3 px; on
     ``--seed 1 --scenes 30`` 0.36 -> 0.32, 0.55 -> 0.51, 0.69 -> 0.62, 2.01 -> 1.68 degrees at 0.1
     to 0.3 px, on ``--seed 3`` 0.19 -> 0.16, 0.35 -> 0.30, 1.32 -> 1.21 at 0.1, 0.16, 0.3 px;
-    unchanged noise-free, and the rest unchanged or better)."""
+    unchanged noise-free, and the rest unchanged or better). Where the surface goes on past an end
+    without a gap, only the points the extraction never had (another fit's band took them out of
+    the pool first) that lie on no other cylinder: axis p90 at 0.3 px 1.27 -> 1.25 degrees
+    (crosses' runs 1.21 -> 1.15), on ``--seed 1 --scenes 30`` 1.39 -> 1.27, on ``--seed 3``
+    unchanged, the rest unchanged at every level."""
     claim_free: bool = True
     """Last, each cylinder takes the points of its surface, inside its extent, that nobody holds,
     and is refitted (:func:`perception.cylinders.claim_free_points`): the extraction took them out

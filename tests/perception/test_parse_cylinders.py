@@ -188,6 +188,10 @@ def test_two_crossing_cylinders_in_one_cluster_are_both_found():
     radii = sorted(f.radius_m for f in fits if f.length_m > 0.1)
     assert len(radii) == 2
     assert abs(radii[0] - 0.02) < 0.0015 and abs(radii[1] - 0.025) < 0.0015
+    # the one found second never had the points the first took out of the pool with it
+    first, second = fits[:2]
+    assert np.isin(first.inliers, second.withheld).mean() > 0.9
+    assert not np.isin(second.inliers, first.withheld).any()
 
 
 def test_pieces_of_one_pipe_split_by_an_occluder_are_merged():
@@ -767,10 +771,14 @@ def _extend_setup(objects, rng, first_x_max):
 
 
 def _extend(fit, vox, normals, free, rays, w):
+    return _extend_two(fit, None, vox, normals, free, rays, w)
+
+
+def _extend_two(fit, other, vox, normals, free, rays, w):
     from perception.cylinders import extend_along_axes
 
     return extend_along_axes(
-        [fit],
+        [fit] if other is None else [fit, other],
         vox,
         normals,
         free,
@@ -813,6 +821,31 @@ def test_a_pipe_in_line_beyond_a_gap_the_camera_saw_through_is_not_taken():
     assert (owner == 1).sum() > 100  # the pipe beyond passes the other checks
     (out,), (took,) = _extend(fit, vox, normals, np.flatnonzero(owner == 1), rays, w)
     assert out is fit and len(took) == 0
+
+
+def test_where_the_surface_goes_on_without_a_gap_a_pipe_takes_only_what_its_extraction_never_had():
+    """The rest of a pipe right past its fit's end, no cylinder's: left as it is while the
+    extraction had those points (it left them), taken once they are the fit's ``withheld``, and
+    then only up to where they lie on another cylinder's surface."""
+    from dataclasses import replace
+
+    pipe = (np.array([0.0, 0, 0.9]), np.array([1.0, 0, 0]), 0.025, 0.3)
+    vox, normals, rays, w, owner, fit = _extend_setup([pipe], np.random.default_rng(6), 0.02)
+    rest = np.flatnonzero((owner == 0) & (vox[:, 0] >= 0.02))
+    (out,), (took,) = _extend(fit, vox, normals, rest, rays, w)
+    assert out is fit and len(took) == 0
+    (out,), (took,) = _extend(replace(fit, withheld=rest), vox, normals, rest, rays, w)
+    assert np.isin(rest, took).mean() > 0.9
+    assert _angle_deg(out.axis, pipe[1]) < 0.2 and abs(out.length_m - 0.3) < 0.01
+
+    # another cylinder on the pipe's surface from x = 0.1 to 0.15, holding half its points there
+    # (the rest free, as a band's fringe is): the run stops at it
+    on_other = rest[(vox[rest, 0] >= 0.1) & (vox[rest, 0] < 0.15)]
+    other = replace(fit, center=np.array([0.125, 0, 0.9]), axis=pipe[1], length_m=0.05, inliers=on_other[::2])
+    free = np.setdiff1d(rest, on_other[::2])
+    _, (took, _) = _extend_two(replace(fit, withheld=free), other, vox, normals, free, rays, w)
+    short = free[vox[free, 0] < 0.1]
+    assert np.isin(short, took).mean() > 0.9 and vox[took, 0].max() < 0.1 + 0.005
 
 
 def test_no_free_point_a_cylinder_wants_leaves_the_fits_as_they_are():
