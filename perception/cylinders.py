@@ -10,19 +10,25 @@ circle. Several cylinders are taken out of one cluster in turn.
 
 Once every cluster's cylinders are known, the parse merges the pieces of one pipe
 (:func:`merge_collinear`), extends pipes over what an occluder cut off (:func:`extend_along_axes`),
-refits the parts that meet without each other's points (:func:`refit_at_junctions`), and lets each
-cylinder take the points of its surface nobody holds (:func:`claim_free_points`).
+refits the parts that meet without each other's points (:func:`refit_at_junctions`), lets each
+cylinder take the points of its surface nobody holds (:func:`claim_free_points`), and drops the
+floor past their ends (:func:`drop_ends_on_planes`).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from perception._kernels import dot3
 from perception.filters import normal_turn
+
+if TYPE_CHECKING:
+    from perception.planes import Plane
 
 __all__ = [
     "CylinderFit",
@@ -31,6 +37,7 @@ __all__ = [
     "claim_free_points",
     "closest_offsets",
     "cylinder_hypotheses",
+    "drop_ends_on_planes",
     "extend_along_axes",
     "extract_cylinders",
     "merge_collinear",
@@ -387,11 +394,11 @@ _CANDIDATES = 3  # distinct hypotheses tried in turn, best first, before a draw 
 _CANDIDATE_SUPPORT = 3.0  # ... when the first one that failed held this many times min_inliers
 _REFIT_POINTS = 1500
 _REFIT_ITERATIONS = 4
-# points a cylinder's model explains, inside its extent, cannot turn it by much: a refit on them
+# a few points a cylinder's model explains, gained or lost, cannot turn it by much: a refit
 # turned by more than this is one whose axis its points do not determine (a short patch under
 # noise: measured at 0.3 px, fits 40-78 mm long turned 2-6.5 degrees by 2-9 % more points, 0.6-3.9
 # degrees from the truth -> 3.1-6.1), and is not kept
-_CLAIM_MIN_COS = np.cos(np.radians(2.0))
+_SMALL_CHANGE_MIN_COS = np.cos(np.radians(2.0))
 _PARTNER_SE = 1.0  # see refit_at_junctions
 _SEEN_THROUGH = 0.1  # see extend_along_axes
 
@@ -1389,7 +1396,7 @@ def claim_free_points(
     (:func:`_past_mitre`); a point two want goes to the surface nearer it. A cylinder that gains
     ``min_gain`` points or more is refitted, as :func:`refit_at_junctions` does, on its points but
     those past its partners' mitre planes, and keeps the refit when its radius stays in range and
-    its axis turned by 2 degrees at most (``_CLAIM_MIN_COS``).
+    its axis turned by 2 degrees at most (``_SMALL_CHANGE_MIN_COS``).
 
     Returns:
         The fits, those that gained refitted (center the middle of the inliers' extent).
@@ -1444,9 +1451,75 @@ def claim_free_points(
             rng,
             _REFIT_ITERATIONS,
         )
-        if not radius_min_m <= r <= radius_max_m or abs(a @ f.axis) < _CLAIM_MIN_COS:
+        if not radius_min_m <= r <= radius_max_m or abs(a @ f.axis) < _SMALL_CHANGE_MIN_COS:
             continue
         out[i] = _moved(f, points, idx, c, a, r)
+    return out
+
+
+def drop_ends_on_planes(
+    fits: list[CylinderFit],
+    points: np.ndarray,
+    planes: Sequence[Plane],
+    *,
+    band_m: float,
+    spacing_m: float,
+    loss_scale_m: float,
+    radius_min_m: float,
+    radius_max_m: float,
+    rng: np.random.Generator,
+    rays: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
+    min_points: int = 5,
+) -> list[CylinderFit]:
+    """Each cylinder without its inliers on a plane past the ends of the rest, refitted.
+
+    A pipe lying on the floor touches it along a line, and past the pipe's open end the floor
+    along that line lies inside the band of the cylinder's extended surface: under noise a fit
+    runs on over those voxels, and a few centimetres of them tilt it (``bench perception`` at 0.3
+    px: elbows' arms 1.36 and 1.38 degrees off with 5 and 11 such voxels past their ends, 0.77
+    and 0.97 without). An inlier goes when it lies within ``band_m`` of one of ``planes`` (with
+    ``distance(points)``) and beyond the extent of the inliers on none by more than ``spacing_m``:
+    a pipe's lower flank inside its extent stays (every inlier nearer a plane than the cylinder
+    dropped, the flanks of pipes lying on the floor went too: axis p90 at 0.3 px 1.39 -> 1.50 on
+    ``--seed 1``). A fit that loses ``min_points`` or more is refitted, and kept when its radius
+    stays in range and its axis turned by 2 degrees at most (an arm whose end lay on its
+    partner's lower flank turned 4.5 degrees, 1.7 -> 3.1 from the truth). The extent is all of
+    the other inliers': without their sparse ends (:func:`_dense_extent`), a pipe's flank on the
+    floor went at its ends too (0.19 px: axis p90 0.47 -> 0.51, a cross's run 0.47 -> 1.39).
+
+    Returns:
+        The fits, those that lost points refitted (center the middle of the inliers' extent).
+    """
+    if not planes:
+        return list(fits)
+    out = list(fits)
+    for i, f in enumerate(fits):
+        p = points[f.inliers]
+        on_plane = np.any([np.abs(q.distance(p)) < band_m for q in planes], axis=0)
+        if on_plane.all() or not on_plane.any():
+            continue
+        t = (p - f.center) @ f.axis
+        lo, hi = t[~on_plane].min() - spacing_m, t[~on_plane].max() + spacing_m
+        past = on_plane & ((t < lo) | (t > hi))
+        if np.count_nonzero(past) < min_points:
+            continue
+        keep = f.inliers[~past]
+        c, a, r = _refine_on(
+            points,
+            rays,
+            weights,
+            keep,
+            _REFIT_POINTS,
+            f.center,
+            f.axis,
+            f.radius_m,
+            loss_scale_m,
+            rng,
+            _REFIT_ITERATIONS,
+        )
+        if radius_min_m <= r <= radius_max_m and abs(a @ f.axis) >= _SMALL_CHANGE_MIN_COS:
+            out[i] = _moved(f, points, keep, c, a, r)
     return out
 
 
@@ -1536,9 +1609,9 @@ def extend_along_axes(
     for i in sorted(range(len(fits)), key=lambda k: -len(fits[k].inliers)):
         f = out[i]
         g, piece = f, None
+        others = [h for k, h in enumerate(out) if k != i]
         # twice: the first refit brings a fit a degree or two off onto the far piece's edges
         for _ in range(2):
-            others = [h for k, h in enumerate(out) if k != i]
             more = pieces(g.center, g.axis, g.radius_m, f.inliers, free, f.withheld, others)
             if more is None:
                 break

@@ -18,6 +18,7 @@ from perception.cylinders import (
     arc_supported,
     claim_free_points,
     closest_offsets,
+    drop_ends_on_planes,
     extend_along_axes,
     extract_cylinders,
     merge_collinear,
@@ -503,6 +504,20 @@ def parse_scene(
             junctions,
             band_m=distance,
             cos_min=cos_inlier,
+            loss_scale_m=distance,
+            radius_min_m=yc.radius_min_m,
+            radius_max_m=yc.radius_max_m,
+            rng=rng,
+            rays=rays,
+            weights=counts,
+        )
+    if yc.drop_plane_ends and merged:
+        merged = drop_ends_on_planes(
+            merged,
+            vox,
+            planes,
+            band_m=distance,
+            spacing_m=cfg.voxel.voxel_m,
             loss_scale_m=distance,
             radius_min_m=yc.radius_min_m,
             radius_max_m=yc.radius_max_m,

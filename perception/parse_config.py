@@ -199,7 +199,7 @@ class CylinderConfig(_Stage):
     (crosses' runs 1.21 -> 1.15), on ``--seed 1 --scenes 30`` 1.39 -> 1.27, on ``--seed 3``
     unchanged, the rest unchanged at every level."""
     claim_free: bool = True
-    """Last, each cylinder takes the points of its surface, inside its extent, that nobody holds,
+    """Then each cylinder takes the points of its surface, inside its extent, that nobody holds,
     and is refitted (:func:`perception.cylinders.claim_free_points`): the extraction took them out
     of the pool with another cylinder's wide band (an elbow's second arm, a cross's run near the
     other one). Measured on the ``activepick bench perception`` scenes: axis p90 0.50 -> 0.47 and
@@ -208,6 +208,13 @@ class CylinderConfig(_Stage):
     1.39 at 0.16 and 0.3 px, found 89.7 -> 89.2 % at 0.3 px; on ``--seed 3`` 0.55 -> 0.48 and
     1.22 -> 0.95 at 0.19 and 0.3 px; the T and found otherwise unchanged, and so are the views
     ``bench active`` takes; 10-20 ms a parse."""
+    drop_plane_ends: bool = True
+    """Last, each cylinder drops its inliers on a plane past the ends of the rest, and is refitted
+    (:func:`perception.cylinders.drop_ends_on_planes`): the floor past an elbow arm's open end.
+    Measured on the ``activepick bench perception`` scenes: axis p90 at 0.3 px 1.25 -> 1.19
+    degrees (two elbows' arms 1.36 and 1.38 -> 0.77 and 0.97), radius p90 0.60 -> 0.67 mm; on
+    ``--seed 1 --scenes 30`` and ``--seed 3`` the p90 unchanged (1.27, 0.95); the rest unchanged
+    at every level."""
     junction_gap_m: float = Field(0.01, ge=0)
     """Cylinders in different clusters whose axes pass within this of each other, inside both
     extents, are parts of one object (a T or an elbow cut at its junction by the normal check)."""

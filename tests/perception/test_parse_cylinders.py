@@ -542,6 +542,40 @@ def test_a_refit_on_free_points_that_turns_a_short_fit_by_more_than_2_degrees_is
     assert out is fit
 
 
+def _floor_past_the_end(rng, pipe_points, x_from, x_to, floor_z=0.93, sigma_m=0.002):
+    """Points of the floor the pipe along x lies on, along its line of contact from ``x_from`` to
+    ``x_to``, appended to ``pipe_points``; and that floor as a plane. The noise is a voxel
+    centroid's (two points of 3 mm noise averaged): inside a 9 mm band."""
+    from perception.planes import Plane
+
+    n = int(4000 * (x_to - x_from))
+    strip = np.c_[rng.uniform(x_from, x_to, n), rng.uniform(-0.015, 0.015, n), np.full(n, floor_z)]
+    strip[:, 2] += sigma_m * rng.standard_normal(n)
+    return np.vstack([pipe_points, strip]), Plane(np.array([0.0, 0, -1]), floor_z, n)
+
+
+def test_a_cylinder_drops_the_floor_past_its_end_and_is_refitted():
+    """A pipe lying on the floor, its fit run on over 4 cm of the floor past the pipe's end and
+    leaning 1.5 degrees toward it: the floor's points go, the pipe's stay, and the refit comes
+    within 0.3 degree of the axis and 1 cm of the pipe's length."""
+    from perception.cylinders import CylinderFit, drop_ends_on_planes
+
+    rng = np.random.default_rng(9)
+    pipe, _, _ = _seen_pipe(rng, 0.2)
+    points, floor = _floor_past_the_end(rng, pipe, 0.1, 0.14)
+    rays = points / np.linalg.norm(points, axis=1)[:, None]
+    lean = np.array([np.cos(np.radians(1.5)), 0.0, np.sin(np.radians(1.5))])
+    fit = CylinderFit(np.array([0.02, 0, 0.9]), lean, 0.03, 0.24, np.arange(len(points)), 180.0, 0.0)
+    kw = dict(band_m=0.009, spacing_m=0.004, loss_scale_m=0.009, radius_min_m=0.008, radius_max_m=0.1)
+    (out,) = drop_ends_on_planes([fit], points, [floor], rng=rng, rays=rays, **kw)
+    # past the pipe's end by more than a voxel (and the lean's shift along the axis)
+    on_floor = np.flatnonzero((np.abs(floor.distance(points)) < kw["band_m"]) & (points[:, 0] > 0.106))
+    assert np.isin(np.arange(len(pipe)), out.inliers).all() and not np.isin(on_floor, out.inliers).any()
+    assert _angle_deg(out.axis, np.array([1.0, 0, 0])) < 0.3 and abs(out.length_m - 0.2) < 0.01
+    (same,) = drop_ends_on_planes([fit], points, [], rng=rng, rays=rays, **kw)  # no plane: nothing goes
+    assert same is fit
+
+
 def test_at_an_elbow_each_arm_takes_the_free_points_of_its_own_wall_not_the_other_arms():
     """The fat elbow of the junction tests, a third of each arm's points nobody's: near the corner
     they pass both arms' checks; each arm takes its own (past the other's mitre planes, or nearer its
