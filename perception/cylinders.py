@@ -547,6 +547,13 @@ def _refine_on(points, rays, weights, cand, cap, c, a, r, loss_scale_m, rng, ite
     return refine_cylinder(points[cand], c, a, r, loss_scale_m, ray, iterations=iterations, weights=weight)[:3]
 
 
+def _refit_model(f: CylinderFit, points, idx, rays, weights, loss_scale_m, rng):
+    """``f``'s model refined on the points ``idx``, as the stages after the extraction refine."""
+    return _refine_on(
+        points, rays, weights, idx, _REFIT_POINTS, f.center, f.axis, f.radius_m, loss_scale_m, rng, _REFIT_ITERATIONS
+    )
+
+
 def _largest_run(t: np.ndarray, max_gap_m: float, lowest: bool = False) -> np.ndarray:
     """Mask of the largest (``lowest``: the first) group of axial coordinates with no gap wider
     than ``max_gap_m``."""
@@ -1101,9 +1108,7 @@ def _refit_shared(
         if len(own) < min_inliers or changed < _REFIT_CHANGE * len(f.inliers):
             out.append(f)
             continue
-        ck, ak, rk = _refine_on(
-            points, rays, weights, own, _REFIT_POINTS, f.center, f.axis, f.radius_m, distance_m, rng, _REFIT_ITERATIONS
-        )
+        ck, ak, rk = _refit_model(f, points, own, rays, weights, distance_m, rng)
         fin = _finish(points, normals, own, ck, ak, rk, distance_m, cos_min, max_gap_m, rays=rays)
         if fin is None:
             out.append(f)
@@ -1263,19 +1268,7 @@ def refit_at_junctions(
         keep = f.inliers[~inside]
         if len(keep) < min_inliers or not inside.any():
             continue
-        c, a, r = _refine_on(
-            points,
-            rays,
-            weights,
-            keep,
-            _REFIT_POINTS,
-            f.center,
-            f.axis,
-            f.radius_m,
-            loss_scale_m,
-            rng,
-            _REFIT_ITERATIONS,
-        )
+        c, a, r = _refit_model(f, points, keep, rays, weights, loss_scale_m, rng)
         if not radius_min_m <= r <= radius_max_m:
             continue
         res = _residuals(p, None if rays is None else rays[f.inliers], c, a, r)
@@ -1438,19 +1431,7 @@ def claim_free_points(
             continue
         f = fits[i]
         idx = np.union1d(f.inliers, gain)
-        c, a, r = _refine_on(
-            points,
-            rays,
-            weights,
-            idx[~past_partners(i, idx)],
-            _REFIT_POINTS,
-            f.center,
-            f.axis,
-            f.radius_m,
-            loss_scale_m,
-            rng,
-            _REFIT_ITERATIONS,
-        )
+        c, a, r = _refit_model(f, points, idx[~past_partners(i, idx)], rays, weights, loss_scale_m, rng)
         if not radius_min_m <= r <= radius_max_m or abs(a @ f.axis) < _SMALL_CHANGE_MIN_COS:
             continue
         out[i] = _moved(f, points, idx, c, a, r)
@@ -1505,19 +1486,7 @@ def drop_ends_on_planes(
         if np.count_nonzero(past) < min_points:
             continue
         keep = f.inliers[~past]
-        c, a, r = _refine_on(
-            points,
-            rays,
-            weights,
-            keep,
-            _REFIT_POINTS,
-            f.center,
-            f.axis,
-            f.radius_m,
-            loss_scale_m,
-            rng,
-            _REFIT_ITERATIONS,
-        )
+        c, a, r = _refit_model(f, points, keep, rays, weights, loss_scale_m, rng)
         if radius_min_m <= r <= radius_max_m and abs(a @ f.axis) >= _SMALL_CHANGE_MIN_COS:
             out[i] = _moved(f, points, keep, c, a, r)
     return out

@@ -450,6 +450,16 @@ def parse_scene(
     cluster_groups = [[fit_cluster[g] for g in grp] for grp in groups]
     cos_inlier = np.cos(np.radians(yc.normal_angle_deg))
     clustered = np.flatnonzero(point_cluster >= 0)
+    # how the stages after the extraction refit a cylinder, and the radii it may end with
+    refit = dict(
+        band_m=distance,
+        loss_scale_m=distance,
+        radius_min_m=yc.radius_min_m,
+        radius_max_m=yc.radius_max_m,
+        rng=rng,
+        rays=rays,
+        weights=counts,
+    )
 
     def nobodys(fits: list) -> np.ndarray:
         """The clustered points no cylinder holds."""
@@ -482,17 +492,11 @@ def parse_scene(
             merged,
             vox,
             junctions,
-            band_m=distance,
-            loss_scale_m=distance,
             min_inliers=yc.min_inliers,
-            radius_min_m=yc.radius_min_m,
-            radius_max_m=yc.radius_max_m,
-            rng=rng,
-            rays=rays,
-            weights=counts,
             normals=normals,
             cos_min=cos_inlier,
             same_size_m=yc.merge_radius_m,
+            **refit,
         )
     if yc.claim_free and merged:
         free = nobodys(merged)
@@ -502,28 +506,16 @@ def parse_scene(
             normals,
             [free[np.isin(point_cluster[free], grp)] for grp in cluster_groups],
             junctions,
-            band_m=distance,
             cos_min=cos_inlier,
-            loss_scale_m=distance,
-            radius_min_m=yc.radius_min_m,
-            radius_max_m=yc.radius_max_m,
-            rng=rng,
-            rays=rays,
-            weights=counts,
+            **refit,
         )
     if yc.drop_plane_ends and merged:
         merged = drop_ends_on_planes(
             merged,
             vox,
             planes,
-            band_m=distance,
             spacing_m=cfg.voxel.voxel_m,
-            loss_scale_m=distance,
-            radius_min_m=yc.radius_min_m,
-            radius_max_m=yc.radius_max_m,
-            rng=rng,
-            rays=rays,
-            weights=counts,
+            **refit,
         )
     timings["cylinders"] = time.perf_counter() - t
 
