@@ -450,7 +450,8 @@ def parse_scene(
     cluster_groups = [[fit_cluster[g] for g in grp] for grp in groups]
     cos_inlier = np.cos(np.radians(yc.normal_angle_deg))
     clustered = np.flatnonzero(point_cluster >= 0)
-    # how the stages after the extraction refit a cylinder, and the radii it may end with
+    # what the stages after the extraction share: their inlier band, how they refit a cylinder,
+    # and the radii it may end with
     refit = dict(
         band_m=distance,
         loss_scale_m=distance,
