@@ -1201,6 +1201,23 @@ def _past_mitre(p: np.ndarray, f: CylinderFit, g: CylinderFit, band_m: float) ->
     return (d < g.radius_m + band_m) & (t >= lo) & (t <= hi) & beyond
 
 
+def _partners(pairs: list[tuple[int, int]]) -> dict[int, list[int]]:
+    """Each cylinder's junction partners (indices), from the index pairs of cylinders that meet."""
+    partners: dict[int, list[int]] = {}
+    for i, j in pairs:
+        partners.setdefault(i, []).append(j)
+        partners.setdefault(j, []).append(i)
+    return partners
+
+
+def _past_partners(p: np.ndarray, f: CylinderFit, partners: list[CylinderFit], band_m: float) -> np.ndarray:
+    """Which of the points ``p`` lie past the mitre planes of any of ``f``'s junction ``partners``."""
+    past = np.zeros(len(p), bool)
+    for g in partners:
+        past |= _past_mitre(p, f, g, band_m)
+    return past
+
+
 def refit_at_junctions(
     fits: list[CylinderFit],
     points: np.ndarray,
@@ -1253,18 +1270,13 @@ def refit_at_junctions(
     Returns:
         The fits, those with a partner refitted (center the middle of the inliers' extent).
     """
-    partners: dict[int, list[int]] = {}
-    for i, j in pairs:
-        partners.setdefault(i, []).append(j)
-        partners.setdefault(j, []).append(i)
+    partners = _partners(pairs)
     out = list(fits)
     lost: dict[int, np.ndarray] = {}
     for i, js in partners.items():
         f = fits[i]
         p = points[f.inliers]
-        inside = np.zeros(len(p), bool)
-        for j in js:
-            inside |= _past_mitre(p, f, fits[j], band_m)
+        inside = _past_partners(p, f, [fits[j] for j in js], band_m)
         keep = f.inliers[~inside]
         if len(keep) < min_inliers or not inside.any():
             continue
@@ -1335,9 +1347,7 @@ def _hand_over_at_elbows(
             continue
         c, a, r = f.center, f.axis, f.radius_m
         if len(gain):
-            c, a, r = _refine_on(
-                points, rays, weights, idx, _REFIT_POINTS, c, a, r, loss_scale_m, rng, _REFIT_ITERATIONS
-            )
+            c, a, r = _refit_model(f, points, idx, rays, weights, loss_scale_m, rng)
             if not radius_min_m <= r <= radius_max_m:
                 continue
         out[k] = _moved(f, points, idx, c, a, r)
@@ -1394,16 +1404,10 @@ def claim_free_points(
     Returns:
         The fits, those that gained refitted (center the middle of the inliers' extent).
     """
-    partners: dict[int, list[int]] = {}
-    for i, j in pairs:
-        partners.setdefault(i, []).append(j)
-        partners.setdefault(j, []).append(i)
+    partners = _partners(pairs)
 
     def past_partners(i: int, idx: np.ndarray) -> np.ndarray:
-        past = np.zeros(len(idx), bool)
-        for j in partners.get(i, []):
-            past |= _past_mitre(points[idx], fits[i], fits[j], band_m)
-        return past
+        return _past_partners(points[idx], fits[i], [fits[j] for j in partners.get(i, [])], band_m)
 
     none = np.zeros(0, np.int64)
     wants, residual, wanter = [none], [np.zeros(0)], [none]  # per cylinder: the points it wants
