@@ -400,6 +400,8 @@ _REFIT_ITERATIONS = 4
 # degrees from the truth -> 3.1-6.1), and is not kept
 _SMALL_CHANGE_MIN_COS = np.cos(np.radians(2.0))
 _PARTNER_SE = 1.0  # see refit_at_junctions
+_ELBOW_ANGLE_TOL_DEG = 10.0  # see _elbow
+_ELBOW_MAX_COS = np.sin(np.radians(_ELBOW_ANGLE_TOL_DEG))
 _SEEN_THROUGH = 0.1  # see extend_along_axes
 
 
@@ -1355,9 +1357,18 @@ def _hand_over_at_elbows(
 
 
 def _elbow(f: CylinderFit, g: CylinderFit, points, band_m: float, same_size_m: float) -> bool:
-    """Whether two cylinders whose axes meet are an elbow's arms: of one size, and the inliers of
-    neither reaching past the junction by more than the other's radius and ``band_m``."""
-    if abs(f.radius_m - g.radius_m) > same_size_m:
+    """Whether two cylinders whose axes meet are an elbow's arms: of one size, at a right angle
+    (within ``_ELBOW_ANGLE_TOL_DEG``), and the inliers of neither reaching past the junction by more
+    than the other's radius and ``band_m``.
+
+    The angle keeps apart two pipes of one size that merely point at one place: at 0.3 px (``bench
+    perception``, seeds 0 and 1) two such pipes of different objects, 74 degrees apart, counted as an
+    elbow, and one was handed the other's wall: 168 mm long where it is 102, 1.55 degrees off
+    (1.31 without it). Of the 60 hand-overs on those 50 scenes, 52 were between arms 85-90 degrees
+    apart, 5 at 80-85 and 3 at 74-76. A 45-degree elbow's arms are not handed over either (the
+    pipe models have none).
+    """
+    if abs(f.radius_m - g.radius_m) > same_size_m or abs(f.axis @ g.axis) > _ELBOW_MAX_COS:
         return False
     o = _junction(f, g)[2]
     for h, other in ((f, g), (g, f)):

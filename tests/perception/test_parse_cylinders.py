@@ -495,6 +495,48 @@ def test_at_an_elbow_the_points_one_arm_leaves_out_past_the_mitre_planes_go_to_t
     assert _angle_deg(out[1].axis, y) < 0.5 and _angle_deg(out[0].axis, x) < 0.5
 
 
+@pytest.mark.parametrize("angle_deg", [74.0, 90.0])
+def test_two_pipes_of_one_size_that_point_at_one_place_trade_no_points_unless_at_a_right_angle(angle_deg):
+    """Pipe A ends 3 cm short of where pipe B's axis meets its own; B's wall near that place is
+    what B's junction refit left out. At 74 degrees they are two pipes, not an elbow, and A gets
+    none of it (``bench perception --seed 1``, scene 100027 at 0.3 px: A ran on 66 mm over B's
+    wall); at 90 degrees they are taken for an elbow's arms and A takes B's corner, as it should."""
+    from perception.cylinders import CylinderFit, _hand_over_at_elbows
+
+    rng = np.random.default_rng(4)
+    r, band, z = 0.025, 0.009, np.array([0, 0, 1.0])
+    x = np.array([1.0, 0, 0])
+    u = np.array([np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg)), 0.0])
+
+    def upper_wall(axis, lo, hi, n=3000):
+        phi, t = rng.uniform(0.15, np.pi - 0.15, n), rng.uniform(lo, hi, n)
+        e = np.cross(z, axis)
+        return t[:, None] * axis + r * (np.cos(phi)[:, None] * e + np.sin(phi)[:, None] * z), t
+
+    a_pts, _ = upper_wall(x, -0.15, -0.03)
+    b_pts, b_t = upper_wall(u, -r, 0.12)
+    points = np.vstack([a_pts, b_pts])
+    on_b = np.arange(len(points)) >= len(a_pts)
+    radial = np.where(on_b[:, None], points - np.outer(points @ u, u), points - np.outer(points @ x, x))
+    normals = radial / np.linalg.norm(radial, axis=1)[:, None]
+    fits = [
+        CylinderFit(-0.09 * x, x, r, 0.12, np.flatnonzero(~on_b), 180.0, 0.0),
+        CylinderFit((0.06 - r / 2) * u, u, r, 0.12 + r, np.flatnonzero(on_b), 180.0, 0.0),
+    ]
+    lost = {1: np.flatnonzero(on_b)[b_t < r]}
+    out = _hand_over_at_elbows(
+        fits, lost, {0: [1], 1: [0]}, points, normals=normals, rays=None, weights=None, band_m=band, cos_min=0.0,
+        loss_scale_m=band, min_inliers=40, radius_min_m=0.008, radius_max_m=0.1, same_size_m=0.005,
+        rng=np.random.default_rng(0),
+    )  # fmt: skip
+    gained = on_b[out[0].inliers].sum()
+    if angle_deg == 90.0:
+        assert gained > 100
+    else:
+        assert gained == 0
+        assert np.array_equal(out[0].inliers, fits[0].inliers)
+
+
 def _seen_pipe(rng, length_m, r=0.03, sigma_m=0.003):
     """A pipe along x 0.9 m in front of the camera: points, their rays and (true) radial normals."""
     c = np.array([0.0, 0.0, 0.9])
