@@ -14,8 +14,9 @@ One loop drives a simulated rig and a real one: it sees the arm and the camera o
    enough unfitted points on the others at a pose that part allows are a detection
    (:func:`perception.target.from_one_part`: a T's run, its branch under another pipe),
 4. stops when the best detection is complete enough, and the place where a look-alike would
-   differ (a cross's fourth arm beside a T's run) has been seen or one view went to see it; or
-   when the view budget is spent; else
+   differ (a cross's fourth arm beside a T's run) has been seen, or one view went to see it, or
+   (next best view) no reachable view would show enough of it; or when the view budget is
+   spent; else
 5. chooses the next view (next best view, or a baseline), plans a collision-free path there
    through known free space and executes it.
 
@@ -320,7 +321,8 @@ class ActivePerception:
             looked = detection is not None and detection.completeness >= self.cfg.completeness_goal
             score = self._next_view(detection)
             if score is None:
-                stop = "no reachable view"
+                # complete, and no view can show where a look-alike would differ: taken as it is
+                stop = "complete" if looked else "no reachable view"
                 break
         result = self._result(state, stop)
         self.progress(f"stopped: {stop} after {len(self._views)} view(s), completeness {result.completeness:.2f}")
@@ -347,7 +349,9 @@ class ActivePerception:
         """Whether the detection is complete and the place where a look-alike would differ is seen enough.
 
         One view goes to see that place (``looked``: the last one did); the place may be hidden
-        from every view (under another pipe), so after it the detection is taken as it is.
+        from every view (under another pipe), so after it the detection is taken as it is. The
+        next best view does not go when no reachable view would show enough of the place to
+        settle it (:meth:`_next_view`).
         """
         if detection is None or detection.completeness < self.cfg.completeness_goal:
             return False
@@ -358,6 +362,12 @@ class ActivePerception:
             self.progress(f"{self.template.name} complete, but where a look-alike would go on is not seen yet")
             return False
         return True
+
+    def _look_alike_to_see(self, detection) -> float:
+        """How many of the unknown samples of the place a look-alike would take a view must show
+        for the place to count as seen (``max_look_alike_unseen``)."""
+        points, unknown = self._look_alike_place(detection)
+        return float(unknown.sum() - np.floor(self.cfg.max_look_alike_unseen * len(points)))
 
     def _look_alike_place(self, detection) -> tuple[np.ndarray, np.ndarray]:
         """Points (N, 3) inside the grid along where a look-alike's extra part would be, and which are unknown.
@@ -740,6 +750,11 @@ class ActivePerception:
         reachable one around the box, ``circle``: the next reachable one on the circle. Every
         strategy skips views already taken and needs a planned path. ``around_target``: the
         score is for the unknown space around the detected target (see :meth:`_scorer`).
+
+        For a complete detection, whose look-alike's place is still unknown, ``nbv`` returns None
+        when no reachable view would show enough of that place to count it seen: the place lies
+        under another pipe, and the view the baselines take there shows next to nothing (``bench
+        active``, seeds 0-89: 10 such views saved, the T still found where it is in each).
         """
         from planning.motion import MotionConfig, MotionPlanner
 
@@ -753,6 +768,13 @@ class ActivePerception:
         if strategy == "nbv":
             reachable = list(self._reachable(self._candidates(detection, centres), q_now, checker))
             scores = [scorer.score(T, float(np.linalg.norm(q - q_now))) for T, q in reachable]
+            goal = self.cfg.completeness_goal
+            look_alike = not around_target and detection is not None and detection.completeness >= goal
+            best = max((s.hypothesis_unknown_seen for s in scores), default=0.0)
+            if look_alike and best < self._look_alike_to_see(detection):
+                self.progress(f"no reachable view shows enough of where a look-alike would go on ({best:.1f} samples)")
+                self._timed("nbv", t0)
+                return None
             order = rank_views(scores, [T for T, _ in reachable], [v.T_base_camera for v in self._views], self.cfg.nbv)
             self._timed("nbv", t0)
             return next((scores[i] for i in order if self._go(planner, q_now, reachable[i][1], scores[i])), None)

@@ -18,8 +18,8 @@ view, yet no complete detection). Each strategy's figures are also given per kin
 and those where some part never is (see :func:`summarise`). ``--strategies oracle`` also runs
 the loop with views chosen by the simulator's truth, for reference (``oracle_fewer_views_than_circle``).
 ``most_fewer_views_than_circle`` is the most any strategy could save against the circle on the
-scenes run: every strategy shares the first view, so a scene it leaves incomplete needs two
-views at the least.
+scenes run: every strategy shares the first view, so a scene that none of them ends with it
+needs two views at the least (``views_needed_least_mean``).
 """
 
 from __future__ import annotations
@@ -210,6 +210,16 @@ def _run_one(robot, seed: int, strategy: str, budget: int, goal: float, first, h
     }
 
 
+def fewest_views(runs: list[dict]) -> float:
+    """The fewest views any strategy could need, on average over the scenes of ``runs`` (every
+    strategy's): the first view is every strategy's, and a scene that no run ends with it takes
+    at least one more."""
+    one = {}
+    for r in runs:
+        one[r["seed"]] = one.get(r["seed"], False) or (r["complete"] and r["views"] == 1)
+    return float(np.mean([1 if done else 2 for done in one.values()]))
+
+
 def summarise(runs: list[dict], budget: int) -> dict:
     """One strategy's figures over its runs; also split by how well the scene lets its T be seen.
 
@@ -223,15 +233,11 @@ def summarise(runs: list[dict], budget: int) -> dict:
         needed = np.array([r["views"] if r["complete"] else budget + 1 for r in rs], float)
         # the same, counting only a complete detection at the true T (a wrong one ends a run early)
         needed_true = np.array([r["views"] if r["complete"] and r["found_at_target"] else budget + 1 for r in rs])
-        # the fewest any strategy could need: the first view is every strategy's, and a scene it
-        # leaves incomplete takes at least one more
-        least = np.array([1 if r["complete"] and r["views"] == 1 else 2 for r in rs])
         return {
             "scenes": len(rs),
             "views_needed_mean": float(needed.mean()),
             "views_needed_median": float(np.median(needed)),
             "views_needed_at_target_mean": float(needed_true.mean()),
-            "views_needed_least_mean": float(least.mean()),
             "complete_within_budget": float(np.mean([r["complete"] for r in rs])),
             "complete_at_target_within_budget": float(np.mean([r["complete"] and r["found_at_target"] for r in rs])),
             "complete_within_4_views": float(np.mean([r["complete"] and r["views"] <= 4 for r in rs])),
@@ -320,9 +326,9 @@ def run(args: argparse.Namespace) -> dict:
         out["nbv_fewer_views_than_circle_at_target"] = float(1 - n / c)
         c, n = summary["circle"]["joint_travel_rad_mean"], summary["nbv"]["joint_travel_rad_mean"]
         out["nbv_less_joint_travel_than_circle"] = float(1 - n / c)
+    least = out["views_needed_least_mean"] = fewest_views(runs)
     if "circle" in summary:  # the most any strategy could save against the circle on these scenes
-        c = summary["circle"]
-        out["most_fewer_views_than_circle"] = float(1 - c["views_needed_least_mean"] / c["views_needed_mean"])
+        out["most_fewer_views_than_circle"] = float(1 - least / summary["circle"]["views_needed_mean"])
     if "oracle" in summary and "circle" in summary:  # what choosing views by the truth gives (no bound)
         out["oracle_fewer_views_than_circle"] = float(
             1 - summary["oracle"]["views_needed_mean"] / summary["circle"]["views_needed_mean"]

@@ -140,3 +140,49 @@ def test_a_true_tee_seen_at_grazing_angles_is_not_taken_for_free_space(cyton):
     lifted = T.copy()
     lifted[2, 3] += 0.04  # where the cameras saw through to the floor
     assert not loop._consistent_with_free_space(SimpleNamespace(pose=lifted), cameras)
+
+
+@pytest.mark.parametrize("covered", [True, False])
+def test_the_next_best_view_does_not_go_to_see_a_crosss_fourth_arm_no_view_can_show(cyton, covered):
+    """The complete T above, the place of a cross's fourth arm never seen: under a pile (a shell
+    of seen surface over and around it) no reachable view can show it, and the next best view
+    does not move (the loop then takes the T as it is); open above, it goes there."""
+    loop = _loop(cyton)
+    moves = []
+    loop.arm.execute = moves.append
+    z_axis = FLOOR_Z + R
+    g = np.arange(-0.14, 0.14, 0.004)
+    x, y = np.meshgrid(0.3 + g, g * 0.85)
+    floor = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, FLOOR_Z)])
+    under = (np.abs(floor[:, 0] - 0.3) < 0.08) & (np.abs(floor[:, 1]) < R)
+    under |= (np.abs(floor[:, 0] - 0.3) < R) & (floor[:, 1] > 0) & (floor[:, 1] < 0.08)
+    place = (np.abs(floor[:, 0] - 0.3) < 0.05) & (floor[:, 1] < -0.005) & (floor[:, 1] > -0.11)
+    above = np.array([0.3, 0.0, 0.35])
+    loop.grid.integrate(floor[~under & ~place], origin_base=above)
+    if covered:  # the pile's surface: a lid 6 cm up and its four sides down to the floor
+        s = np.arange(0.0, 1.0001, 0.04)
+        u, v = np.meshgrid(s, s)
+        u, v = u.ravel(), v.ravel()
+        lo, hi = np.array([0.24, -0.125, FLOOR_Z]), np.array([0.36, -0.005, FLOOR_Z + 0.06])
+        size = hi - lo
+        # each face seen from outside it: (the axis across it, its low or high end, the camera)
+        faces = (
+            (2, 1, above), (0, 0, (0.0, -0.06, 0.1)), (0, 1, (0.6, -0.06, 0.1)), (1, 0, (0.3, -0.4, 0.1)),
+            (1, 1, (0.3, 0.3, 0.1)),
+        )  # fmt: skip
+        for axis, end, origin in faces:
+            face = np.tile(lo, (u.size, 1))
+            face[:, axis] += end * size[axis]
+            across = [k for k in range(3) if k != axis]
+            face[:, across] += np.column_stack([u, v]) * size[across]
+            loop.grid.integrate(face, origin_base=np.array(origin))
+    T = np.eye(4)
+    T[:3, 3] = (0.3, 0.0, z_axis)
+    tee = SimpleNamespace(pose=T, completeness=1.0)
+    assert not loop._complete(tee, looked=False)  # the fourth arm's place is not seen
+
+    score = loop._next_view(tee)
+    if covered:
+        assert score is None and moves == []
+    else:
+        assert score is not None and len(moves) == 1

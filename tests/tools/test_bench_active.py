@@ -37,9 +37,15 @@ def test_runs_that_never_complete_count_as_the_budget_plus_one_and_scenes_are_sp
     assert hard["views_needed_mean"] == pytest.approx((7 + 5) / 2)
 
 
-def test_the_fewest_views_any_strategy_could_need_are_one_where_the_first_view_completes_two_elsewhere():
+def test_the_fewest_views_any_strategy_could_need_are_one_where_a_run_ends_with_the_first_view_two_elsewhere():
+    from tools.bench_active import fewest_views
+
     runs = [_run(1, True, True, [1.0, 1.0]), _run(4, True, True, [0.9, 0.6]), _run(6, False, False, [0.3, 1.0])]
-    assert summarise(runs, budget=6)["views_needed_least_mean"] == pytest.approx((1 + 2 + 2) / 3)
+    for seed, r in enumerate(runs):
+        r["seed"] = seed
+    assert fewest_views(runs) == pytest.approx((1 + 2 + 2) / 3)
+    # scene 1 again, by a strategy that ends it with the first view
+    assert fewest_views([*runs, {**_run(1, True, True, [0.9, 0.6]), "seed": 1}]) == pytest.approx((1 + 1 + 2) / 3)
 
 
 def test_the_oracle_scores_a_view_by_how_much_more_of_the_target_it_shows():
