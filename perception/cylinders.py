@@ -556,6 +556,12 @@ def _refit_model(f: CylinderFit, points, idx, rays, weights, loss_scale_m, rng):
     )
 
 
+def _small_change(f: CylinderFit, a: np.ndarray, r: float, radius_min_m: float, radius_max_m: float) -> bool:
+    """Whether a refit of ``f`` to axis ``a`` and radius ``r`` is kept by the stages that move a
+    few points: its radius in range and its axis turned by ``_SMALL_CHANGE_MIN_COS`` at most."""
+    return radius_min_m <= r <= radius_max_m and abs(a @ f.axis) >= _SMALL_CHANGE_MIN_COS
+
+
 def _largest_run(t: np.ndarray, max_gap_m: float, lowest: bool = False) -> np.ndarray:
     """Mask of the largest (``lowest``: the first) group of axial coordinates with no gap wider
     than ``max_gap_m``."""
@@ -1447,9 +1453,8 @@ def claim_free_points(
         f = fits[i]
         idx = np.union1d(f.inliers, gain)
         c, a, r = _refit_model(f, points, idx[~past_partners(i, idx)], rays, weights, loss_scale_m, rng)
-        if not radius_min_m <= r <= radius_max_m or abs(a @ f.axis) < _SMALL_CHANGE_MIN_COS:
-            continue
-        out[i] = _moved(f, points, idx, c, a, r)
+        if _small_change(f, a, r, radius_min_m, radius_max_m):
+            out[i] = _moved(f, points, idx, c, a, r)
     return out
 
 
@@ -1502,7 +1507,7 @@ def drop_ends_on_planes(
             continue
         keep = f.inliers[~past]
         c, a, r = _refit_model(f, points, keep, rays, weights, loss_scale_m, rng)
-        if radius_min_m <= r <= radius_max_m and abs(a @ f.axis) >= _SMALL_CHANGE_MIN_COS:
+        if _small_change(f, a, r, radius_min_m, radius_max_m):
             out[i] = _moved(f, points, keep, c, a, r)
     return out
 

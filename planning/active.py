@@ -318,7 +318,7 @@ class ActivePerception:
             if complete or len(self._views) >= self.cfg.max_views:
                 stop = "complete" if complete else "budget"
                 break
-            looked = detection is not None and detection.completeness >= self.cfg.completeness_goal
+            looked = self._reaches_goal(detection)
             score = self._next_view(detection)
             if score is None:
                 # complete, and no view can show where a look-alike would differ: taken as it is
@@ -353,7 +353,7 @@ class ActivePerception:
         next best view does not go when no reachable view would show enough of the place to
         settle it (:meth:`_next_view`).
         """
-        if detection is None or detection.completeness < self.cfg.completeness_goal:
+        if not self._reaches_goal(detection):
             return False
         if looked:
             return True
@@ -362,6 +362,10 @@ class ActivePerception:
             self.progress(f"{self.template.name} complete, but where a look-alike would go on is not seen yet")
             return False
         return True
+
+    def _reaches_goal(self, detection) -> bool:
+        """Whether there is a detection and its completeness reaches the goal."""
+        return detection is not None and detection.completeness >= self.cfg.completeness_goal
 
     def _look_alike_to_see(self, detection) -> float:
         """How many of the unknown samples of the place a look-alike would take a view must show
@@ -707,7 +711,7 @@ class ActivePerception:
             return ViewScorer(self.grid, k, near, None, nbv, states, self._box_inside), [
                 np.asarray(detection.pose)[:3, 3]
             ]
-        if detection is not None and detection.completeness >= self.cfg.completeness_goal:
+        if self._reaches_goal(detection):
             points, unknown = self._look_alike_place(detection)  # complete, but it may be a look-alike
             return ViewScorer(self.grid, k, points[unknown], None, nbv, states, self._box_inside), [points.mean(axis=0)]
         if detection is not None:
@@ -768,10 +772,8 @@ class ActivePerception:
         if strategy == "nbv":
             reachable = list(self._reachable(self._candidates(detection, centres), q_now, checker))
             scores = [scorer.score(T, float(np.linalg.norm(q - q_now))) for T, q in reachable]
-            goal = self.cfg.completeness_goal
-            look_alike = not around_target and detection is not None and detection.completeness >= goal
             best = max((s.hypothesis_unknown_seen for s in scores), default=0.0)
-            if look_alike and best < self._look_alike_to_see(detection):
+            if not around_target and self._reaches_goal(detection) and best < self._look_alike_to_see(detection):
                 self.progress(f"no reachable view shows enough of where a look-alike would go on ({best:.1f} samples)")
                 self._timed("nbv", t0)
                 return None
