@@ -1401,6 +1401,8 @@ def claim_free_points(
     rays: np.ndarray | None = None,
     weights: np.ndarray | None = None,
     min_gain: int = 10,
+    surface_share: float | None = None,
+    neighbour_radius_m: float = 0.0,
 ) -> list[CylinderFit]:
     """Each cylinder takes the points of its own surface that nobody holds, and is refitted.
 
@@ -1413,7 +1415,14 @@ def claim_free_points(
     it took them). Once every cylinder and junction is known, each takes, of ``candidates[i]``
     (points nobody holds, of its clusters), those inside its extent that pass its inlier checks
     (band, normal, facing the sensor) and do not lie past a junction partner's mitre planes
-    (:func:`_past_mitre`); a point two want goes to the surface nearer it. A cylinder that gains
+    (:func:`_past_mitre`); a point two want goes to the surface nearer it. With ``surface_share``,
+    a point whose normal fails the check passes it when that share of its neighbours (within
+    ``neighbour_radius_m``, the normals' radius: the neighbourhood its normal came from) lies
+    within the band of the surface (:func:`_surface_share`). Under noise a normal is a plane fit
+    to a patch as wide as a thin pipe: at 0.3 px the true voxels the fits above 1 degree lacked
+    were mostly of their camera-facing tops, their normals 30-80 degrees off radial; of the free
+    points in their bands that the normal check refused, 79 % of the part's own and 13 % of the
+    rest had 80 % of their neighbours on the surface. A cylinder that gains
     ``min_gain`` points or more is refitted, as :func:`refit_at_junctions` does, on its points but
     those past its partners' mitre planes, and keeps the refit when its radius stays in range and
     its axis turned by 2 degrees at most (``_SMALL_CHANGE_MIN_COS``).
@@ -1432,10 +1441,15 @@ def claim_free_points(
         if len(cand) == 0:
             continue
         ray = None if rays is None else rays[cand]
-        ok, t, _, d = _inliers(points[cand], normals[cand], f.center, f.axis, f.radius_m, band_m, cos_min, ray)
+        ok, t, radial, d = _inliers(points[cand], normals[cand], f.center, f.axis, f.radius_m, band_m, -1.0, ray)
         u = (points[f.inliers] - f.center) @ f.axis
         ok &= (t >= u.min()) & (t <= u.max())
         ok[ok] = ~past_partners(i, cand[ok])
+        refused = ok & (np.abs(np.einsum("ij,ij->i", normals[cand], radial)) <= cos_min * np.maximum(d, 1e-12))
+        if surface_share is not None and refused.any():
+            share = _surface_share(points, rays, cand[refused], f, band_m, neighbour_radius_m)
+            refused[refused] = share < surface_share
+        ok &= ~refused
         wants.append(cand[ok])
         residual.append(np.abs(d[ok] - f.radius_m))
         wanter.append(np.full(ok.sum(), i))
@@ -1456,6 +1470,21 @@ def claim_free_points(
         if _small_change(f, a, r, radius_min_m, radius_max_m):
             out[i] = _moved(f, points, idx, c, a, r)
     return out
+
+
+def _surface_share(points, rays, idx, f: CylinderFit, band_m: float, radius_m: float) -> np.ndarray:
+    """For each point ``idx``, the share of ``points`` within ``radius_m`` of it that lie within
+    ``band_m`` of ``f``'s surface."""
+    from scipy.spatial import cKDTree
+
+    q = points[idx]
+    lo, hi = q.min(axis=0) - radius_m, q.max(axis=0) + radius_m
+    x, y, z = points.T  # per coordinate: 7x faster than comparing the (N, 3) rows
+    near = np.flatnonzero((x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2]))
+    res = _residuals(points[near], None if rays is None else rays[near], f.center, f.axis, f.radius_m)
+    on = near[np.abs(res) < band_m]
+    count = cKDTree(points[near]).query_ball_point(q, radius_m, return_length=True)  # each counts itself
+    return cKDTree(points[on]).query_ball_point(q, radius_m, return_length=True) / count
 
 
 def drop_ends_on_planes(

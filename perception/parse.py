@@ -339,10 +339,10 @@ def parse_scene(
     normals = np.zeros_like(vox)
     rest = np.flatnonzero(point_plane < 0)
     nc = cfg.normals
-    radius = max(nc.radius_m, nc.noise_sigmas * noise)
+    normal_radius = max(nc.radius_m, nc.noise_sigmas * noise)
     # the neighbour cap grows with the neighbourhood's area: a fixed cap would silently shrink a
     # noise-widened radius back to the floor's (30 neighbours of 4 mm voxels lie within ~12 mm)
-    normals[rest] = estimate_normals(vox[rest], radius, round(nc.max_nn * (radius / nc.radius_m) ** 2))
+    normals[rest] = estimate_normals(vox[rest], normal_radius, round(nc.max_nn * (normal_radius / nc.radius_m) ** 2))
     if rays is not None:
         normals[np.einsum("ij,ij->i", normals, rays) > 0] *= -1  # face the sensor
     if planes:
@@ -508,6 +508,8 @@ def parse_scene(
             [free[np.isin(point_cluster[free], grp)] for grp in cluster_groups],
             junctions,
             cos_min=cos_inlier,
+            surface_share=yc.claim_surface_share,
+            neighbour_radius_m=normal_radius,
             **refit,
         )
     if yc.drop_plane_ends and merged:

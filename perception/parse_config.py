@@ -208,6 +208,17 @@ class CylinderConfig(_Stage):
     1.39 at 0.16 and 0.3 px, found 89.7 -> 89.2 % at 0.3 px; on ``--seed 3`` 0.55 -> 0.48 and
     1.22 -> 0.95 at 0.19 and 0.3 px; the T and found otherwise unchanged, and so are the views
     ``bench active`` takes; 10-20 ms a parse."""
+    claim_surface_share: float | None = Field(0.8, gt=0, le=1)
+    """... and of the points inside its band whose normal fails the check, those with this share
+    of their neighbours (within the normals' radius) on its surface (None: none of them). Under
+    noise a normal is a plane fit to a patch as wide as a thin pipe, and fails on much of a
+    pipe's camera-facing top. Measured on the ``activepick bench perception`` scenes: axis p90 at
+    0.3 px 1.19 -> 0.92 degrees (crosses' runs 1.15 -> 0.50, elbows' arms 1.64 -> 1.04), 0.47 ->
+    0.44 at 0.19 px, 0.18 -> 0.19 at 0.1 px; ``--seed 3`` 0.95 -> 0.84 at 0.3 px, ``--seed 1
+    --scenes 30`` 1.27 -> 1.46 (fits of 100-200 mm of pipe on 500 true voxels move by half a degree
+    with 30 more). Per cylinder at 0.3 px, 85 -> 70 of 554 above 1 degree on 90 scenes of seeds
+    0-3, and 41 -> 31 of 231 on 40 held-out scenes of seeds 4 and 5, at 0.75 and 0.85 as well;
+    two-view parse +25-45 ms."""
     drop_plane_ends: bool = True
     """Last, each cylinder drops its inliers on a plane past the ends of the rest, and is refitted
     (:func:`perception.cylinders.drop_ends_on_planes`): the floor past an elbow arm's open end.

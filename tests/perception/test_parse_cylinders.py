@@ -568,6 +568,41 @@ def test_a_cylinder_takes_the_points_of_its_surface_nobody_holds_inside_its_exte
     assert _angle_deg(out.axis, np.array([1.0, 0, 0])) < 0.3 and abs(out.radius_m - 0.03) < 0.001
 
 
+def test_a_cylinder_takes_its_surface_where_the_normals_fail_but_not_a_wall_its_end_abuts():
+    """A pipe whose camera-facing top (a third of its arc) has normals 50 degrees off radial, as a
+    noisy patch's plane fit gives, and a wall its end abuts (normals along the axis, a ring of it
+    inside the band): with ``surface_share`` 0.8 the top, its neighbourhood on the surface, is
+    taken (over 95 %), and of the wall's 166 points in the band and extent at most 10 are (their
+    neighbourhoods are mostly wall: at 0.5, 130 of them are); without it, none of either."""
+    from perception.cylinders import CylinderFit, claim_free_points
+
+    rng = np.random.default_rng(7)
+    pipe, pipe_rays, pipe_normals = _seen_pipe(rng, 0.2)
+    top = np.abs(pipe[:, 1]) < 0.015
+    off = np.cos(np.radians(50)) * pipe_normals + np.sin(np.radians(50)) * np.cross(pipe_normals, [1.0, 0, 0])
+    grid = np.mgrid[-0.08:0.08:0.002, 0.84:0.96:0.002].reshape(2, -1).T
+    wall = np.c_[0.1 + 0.001 * rng.standard_normal(len(grid)), grid]
+    wall = wall[np.hypot(wall[:, 1], wall[:, 2] - 0.9) > 0.03]  # where the pipe's end does not cover it
+    points = np.vstack([pipe, wall])
+    rays = np.vstack([pipe_rays, wall / np.linalg.norm(wall, axis=1)[:, None]])
+    normals = np.vstack([np.where(top[:, None], off, pipe_normals), np.tile([-1.0, 0, 0], (len(wall), 1))])
+    on_top, on_wall = np.flatnonzero(top), len(pipe) + np.arange(len(wall))
+    fit = CylinderFit(np.array([0.0, 0, 0.9]), np.array([1.0, 0, 0]), 0.03, 0.2, np.flatnonzero(~top), 180.0, 0.0)
+    kw = dict(band_m=0.009, cos_min=np.cos(np.radians(30)), loss_scale_m=0.009, radius_min_m=0.008, radius_max_m=0.1)
+    taken = {}
+    for share in (None, 0.8, 0.5):
+        (out,) = claim_free_points(
+            [fit], points, normals, [np.r_[on_top, on_wall]], [], rng=np.random.default_rng(0), rays=rays,
+            surface_share=share, neighbour_radius_m=0.018, **kw,
+        )  # fmt: skip
+        taken[share] = (np.isin(on_top, out.inliers).mean(), np.isin(on_wall, out.inliers).sum())
+        if share == 0.8:
+            assert _angle_deg(out.axis, np.array([1.0, 0, 0])) < 0.2 and abs(out.radius_m - 0.03) < 0.001
+    assert taken[None] == (0.0, 0)
+    assert taken[0.8][0] > 0.95 and taken[0.8][1] <= 10
+    assert taken[0.5][1] > 100  # the wall's ring is in the band: only the neighbourhood keeps it out
+
+
 def test_a_refit_on_free_points_that_turns_a_short_fit_by_more_than_2_degrees_is_not_kept():
     """A 3 cm patch of a pipe, its fit 4 degrees off: the points it would take turn it by more than
     the points of its own surface can (its axis is not determined by them): it stays as it was."""
