@@ -1430,6 +1430,8 @@ def claim_free_points(
     Returns:
         The fits, those that gained refitted (center the middle of the inliers' extent).
     """
+    if surface_share is not None and neighbour_radius_m <= 0:
+        raise ValueError(f"neighbour_radius_m must be > 0 with surface_share, got {neighbour_radius_m}")
     partners = _partners(pairs)
 
     def past_partners(i: int, idx: np.ndarray) -> np.ndarray:

@@ -601,6 +601,8 @@ def test_a_cylinder_takes_its_surface_where_the_normals_fail_but_not_a_wall_its_
     assert taken[None] == (0.0, 0)
     assert taken[0.8][0] > 0.95 and taken[0.8][1] <= 10
     assert taken[0.5][1] > 100  # the wall's ring is in the band: only the neighbourhood keeps it out
+    with pytest.raises(ValueError, match="neighbour_radius_m"):
+        claim_free_points([fit], points, normals, [on_top], [], rng=np.random.default_rng(0), surface_share=0.8, **kw)
 
 
 def test_a_refit_on_free_points_that_turns_a_short_fit_by_more_than_2_degrees_is_not_kept():
