@@ -384,7 +384,7 @@ _DENSE_RUN, _SPARSE_SHARE = 8, 0.25  # see _dense_extent
 _COS_TANGENT = np.cos(np.radians(60.0))
 _ARC_GAP_SPACINGS = 2.0  # neighbouring voxel centroids on a surface are up to ~1.5 voxel edges apart
 # _refit_shared: a cylinder is refitted when the points it lost to the others and won from them
-# are this share of its inliers or more, on at most this many points, starting from its fit
+# are this share of its inliers or more, starting from its fit
 _REFIT_CHANGE = 0.1
 # a fit whose inliers bend faster than this lies over thinner pipes side by side (see bend_ratio;
 # on the bench at 0.3 px: found 90.8 -> 92.2 %, the T 85 -> 90 %, the paper's levels unchanged)
@@ -392,7 +392,6 @@ _MAX_BEND = 1.1
 _BEND_POINTS = 600
 _CANDIDATES = 3  # distinct hypotheses tried in turn, best first, before a draw counts as failed ...
 _CANDIDATE_SUPPORT = 3.0  # ... when the first one that failed held this many times min_inliers
-_REFIT_POINTS = 1500
 _REFIT_ITERATIONS = 4
 # a few points a cylinder's model explains, gained or lost, cannot turn it by much: a refit
 # turned by more than this is one whose axis its points do not determine (a short patch under
@@ -549,11 +548,17 @@ def _refine_on(points, rays, weights, cand, cap, c, a, r, loss_scale_m, rng, ite
     return refine_cylinder(points[cand], c, a, r, loss_scale_m, ray, iterations=iterations, weights=weight)[:3]
 
 
-def _refit_model(f: CylinderFit, points, idx, rays, weights, loss_scale_m, rng):
-    """``f``'s model refined on the points ``idx``, as the stages after the extraction refine."""
-    return _refine_on(
-        points, rays, weights, idx, _REFIT_POINTS, f.center, f.axis, f.radius_m, loss_scale_m, rng, _REFIT_ITERATIONS
-    )
+def _refit_model(f: CylinderFit, points, idx, rays, weights, loss_scale_m):
+    """``f``'s model refined on the points ``idx``, as the stages after the extraction refine.
+
+    On all of them, not a random subset: measured per cylinder at 0.3 px on 130 ``bench
+    perception`` scenes, with 1500 at most the axis error median was 0.27 degree, with all 0.22
+    (p90 1.20 -> 1.18), at 0.19 px 0.12 -> 0.10, and the two-view parse took as long.
+    """
+    ray, weight = (None if x is None else x[idx] for x in (rays, weights))
+    return refine_cylinder(
+        points[idx], f.center, f.axis, f.radius_m, loss_scale_m, ray, iterations=_REFIT_ITERATIONS, weights=weight
+    )[:3]
 
 
 def _small_change(f: CylinderFit, a: np.ndarray, r: float, radius_min_m: float, radius_max_m: float) -> bool:
@@ -1068,7 +1073,6 @@ def extract_cylinders(
             distance_m,
             cos_min,
             max_gap_m,
-            rng,
             min_inliers=min_inliers,
             min_arc_deg=min_arc_deg,
             radius_min_m=radius_min_m,
@@ -1089,7 +1093,6 @@ def _refit_shared(
     distance_m,
     cos_min,
     max_gap_m,
-    rng,
     *,
     min_inliers,
     min_arc_deg,
@@ -1116,7 +1119,7 @@ def _refit_shared(
         if len(own) < min_inliers or changed < _REFIT_CHANGE * len(f.inliers):
             out.append(f)
             continue
-        ck, ak, rk = _refit_model(f, points, own, rays, weights, distance_m, rng)
+        ck, ak, rk = _refit_model(f, points, own, rays, weights, distance_m)
         fin = _finish(points, normals, own, ck, ak, rk, distance_m, cos_min, max_gap_m, rays=rays)
         if fin is None:
             out.append(f)
@@ -1236,7 +1239,6 @@ def refit_at_junctions(
     min_inliers: int,
     radius_min_m: float,
     radius_max_m: float,
-    rng: np.random.Generator,
     rays: np.ndarray | None = None,
     weights: np.ndarray | None = None,
     normals: np.ndarray | None = None,
@@ -1288,7 +1290,7 @@ def refit_at_junctions(
         keep = f.inliers[~inside]
         if len(keep) < min_inliers or not inside.any():
             continue
-        c, a, r = _refit_model(f, points, keep, rays, weights, loss_scale_m, rng)
+        c, a, r = _refit_model(f, points, keep, rays, weights, loss_scale_m)
         if not radius_min_m <= r <= radius_max_m:
             continue
         res = _residuals(p, None if rays is None else rays[f.inliers], c, a, r)
@@ -1313,13 +1315,13 @@ def refit_at_junctions(
     return _hand_over_at_elbows(
         out, lost, partners, points, normals=normals, rays=rays, weights=weights, band_m=band_m, cos_min=cos_min,
         loss_scale_m=loss_scale_m, min_inliers=min_inliers, radius_min_m=radius_min_m, radius_max_m=radius_max_m,
-        same_size_m=same_size_m, rng=rng,
+        same_size_m=same_size_m,
     )  # fmt: skip
 
 
 def _hand_over_at_elbows(
     fits, lost, partners, points, *, normals, rays, weights, band_m, cos_min, loss_scale_m, min_inliers,
-    radius_min_m, radius_max_m, same_size_m, rng,
+    radius_min_m, radius_max_m, same_size_m,
 ) -> list[CylinderFit]:  # fmt: skip
     """At an elbow, the points one arm's junction refit left out (``lost``, per fit) go to the other.
 
@@ -1355,7 +1357,7 @@ def _hand_over_at_elbows(
             continue
         c, a, r = f.center, f.axis, f.radius_m
         if len(gain):
-            c, a, r = _refit_model(f, points, idx, rays, weights, loss_scale_m, rng)
+            c, a, r = _refit_model(f, points, idx, rays, weights, loss_scale_m)
             if not radius_min_m <= r <= radius_max_m:
                 continue
         out[k] = _moved(f, points, idx, c, a, r)
@@ -1397,7 +1399,6 @@ def claim_free_points(
     loss_scale_m: float,
     radius_min_m: float,
     radius_max_m: float,
-    rng: np.random.Generator,
     rays: np.ndarray | None = None,
     weights: np.ndarray | None = None,
     min_gain: int = 10,
@@ -1468,7 +1469,7 @@ def claim_free_points(
             continue
         f = fits[i]
         idx = np.union1d(f.inliers, gain)
-        c, a, r = _refit_model(f, points, idx[~past_partners(i, idx)], rays, weights, loss_scale_m, rng)
+        c, a, r = _refit_model(f, points, idx[~past_partners(i, idx)], rays, weights, loss_scale_m)
         if _small_change(f, a, r, radius_min_m, radius_max_m):
             out[i] = _moved(f, points, idx, c, a, r)
     return out
@@ -1499,7 +1500,6 @@ def drop_ends_on_planes(
     loss_scale_m: float,
     radius_min_m: float,
     radius_max_m: float,
-    rng: np.random.Generator,
     rays: np.ndarray | None = None,
     weights: np.ndarray | None = None,
     min_points: int = 5,
@@ -1537,7 +1537,7 @@ def drop_ends_on_planes(
         if np.count_nonzero(past) < min_points:
             continue
         keep = f.inliers[~past]
-        c, a, r = _refit_model(f, points, keep, rays, weights, loss_scale_m, rng)
+        c, a, r = _refit_model(f, points, keep, rays, weights, loss_scale_m)
         if _small_change(f, a, r, radius_min_m, radius_max_m):
             out[i] = _moved(f, points, keep, c, a, r)
     return out

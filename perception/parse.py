@@ -457,7 +457,6 @@ def parse_scene(
         loss_scale_m=distance,
         radius_min_m=yc.radius_min_m,
         radius_max_m=yc.radius_max_m,
-        rng=rng,
         rays=rays,
         weights=counts,
     )

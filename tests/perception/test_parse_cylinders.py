@@ -331,7 +331,7 @@ def test_cylinders_sharing_points_are_refitted_on_their_own():
         fits.append(CylinderFit(c, a, r, 0.25, idx, 180.0, 0.0))
     assert _angle_deg(fits[0].axis, a1) > 0.35 and fits[0].radius_m - r1 > 0.0006  # the effect is real
     run_fit, branch_fit = _refit_shared(
-        vox, normals, vrays, w, fits, band, cos_min, 0.025, np.random.default_rng(0),
+        vox, normals, vrays, w, fits, band, cos_min, 0.025,
         min_inliers=40, min_arc_deg=90, radius_min_m=0.008, radius_max_m=0.1, point_spacing_m=0.004,
     )  # fmt: skip
     # measured on seeds 0-4: the run's tilt 0.41-0.56 -> 0.13-0.25 degrees, its radius error
@@ -377,7 +377,6 @@ def test_junction_refit_cuts_the_partner_out_of_a_run_not_off_a_branch():
         min_inliers=40,
         radius_min_m=0.008,
         radius_max_m=0.1,
-        rng=np.random.default_rng(0),
     )
     assert _angle_deg(out[0].axis, x) < 0.05 and abs(out[0].radius_m - r) < 1e-4
     np.testing.assert_array_equal(out[0].inliers, fits[0].inliers)  # the inliers stay
@@ -409,7 +408,7 @@ def test_junction_refit_keeps_a_run_fitted_on_its_own_wall_where_it_was(seed):
         CylinderFit(0.055 * y, y, r, 0.11, np.arange(len(run), len(points)), 360.0, 0.0),
     ]
     kw = dict(band_m=0.005, loss_scale_m=0.005, min_inliers=40, radius_min_m=0.008, radius_max_m=0.1)
-    out = refit_at_junctions(fits, points, [(0, 1)], rng=np.random.default_rng(0), **kw)
+    out = refit_at_junctions(fits, points, [(0, 1)], **kw)
     assert _angle_deg(out[0].axis, x) < 0.25
     assert abs(out[0].radius_m - r) < 2e-4 and np.linalg.norm(out[0].center) < 5e-4
 
@@ -461,7 +460,7 @@ def test_junction_refit_leaves_out_the_partners_wall_past_the_mitre_planes_only(
         CylinderFit(0.5 * (arm - r) * y, y, r, arm + r, np.flatnonzero(points @ y > r), 180.0, 0.0),
     ]
     kw = dict(band_m=band, loss_scale_m=band, min_inliers=40, radius_min_m=0.008, radius_max_m=0.1)
-    out = refit_at_junctions(fits, points, [(0, 1)], rng=np.random.default_rng(0), rays=rays, **kw)
+    out = refit_at_junctions(fits, points, [(0, 1)], rays=rays, **kw)
     assert _angle_deg(out[0].axis, x) < 0.5 and abs(out[0].radius_m - r) < 0.002
 
 
@@ -485,9 +484,7 @@ def test_at_an_elbow_the_points_one_arm_leaves_out_past_the_mitre_planes_go_to_t
         CylinderFit(0.5 * (arm + 2 * r) * y, y, r, arm - 2 * r, short, 180.0, 0.0),
     ]
     kw = dict(band_m=band, loss_scale_m=band, min_inliers=40, radius_min_m=0.008, radius_max_m=0.1)
-    out = refit_at_junctions(
-        fits, points, [(0, 1)], rng=np.random.default_rng(0), rays=rays, normals=normals, cos_min=0.0, **kw
-    )
+    out = refit_at_junctions(fits, points, [(0, 1)], rays=rays, normals=normals, cos_min=0.0, **kw)
     assert on_second[out[0].inliers].sum() < 0.1 * on_second[took].sum()  # the first gave the second's wall
     assert on_second[out[1].inliers].mean() > 0.95 and len(out[1].inliers) > len(short) + 100
     t = (points[out[1].inliers] - out[1].center) @ out[1].axis
@@ -527,7 +524,6 @@ def test_two_pipes_of_one_size_that_point_at_one_place_trade_no_points_unless_at
     out = _hand_over_at_elbows(
         fits, lost, {0: [1], 1: [0]}, points, normals=normals, rays=None, weights=None, band_m=band, cos_min=0.0,
         loss_scale_m=band, min_inliers=40, radius_min_m=0.008, radius_max_m=0.1, same_size_m=0.005,
-        rng=np.random.default_rng(0),
     )  # fmt: skip
     gained = on_b[out[0].inliers].sum()
     if angle_deg == 90.0:
@@ -559,9 +555,7 @@ def test_a_cylinder_takes_the_points_of_its_surface_nobody_holds_inside_its_exte
     lean = np.array([np.cos(np.radians(1.5)), np.sin(np.radians(1.5)), 0.0])
     fit = CylinderFit(np.array([0.0, 0, 0.9]), lean, 0.03, 0.2, np.flatnonzero(inside & ~taken_away), 180.0, 0.0)
     kw = dict(band_m=0.009, cos_min=np.cos(np.radians(30)), loss_scale_m=0.009, radius_min_m=0.008, radius_max_m=0.1)
-    (out,) = claim_free_points(
-        [fit], points, normals, [np.flatnonzero(~inside | taken_away)], [], rng=rng, rays=rays, **kw
-    )
+    (out,) = claim_free_points([fit], points, normals, [np.flatnonzero(~inside | taken_away)], [], rays=rays, **kw)
     assert np.isin(np.flatnonzero(taken_away), out.inliers).mean() > 0.95
     # past its ends (by more than the lean and the depth noise move points along its axis) it takes none
     assert not np.isin(np.flatnonzero(np.abs(t) > 0.102), out.inliers).any()
@@ -592,7 +586,7 @@ def test_a_cylinder_takes_its_surface_where_the_normals_fail_but_not_a_wall_its_
     taken = {}
     for share in (None, 0.8, 0.5):
         (out,) = claim_free_points(
-            [fit], points, normals, [np.r_[on_top, on_wall]], [], rng=np.random.default_rng(0), rays=rays,
+            [fit], points, normals, [np.r_[on_top, on_wall]], [], rays=rays,
             surface_share=share, neighbour_radius_m=0.018, **kw,
         )  # fmt: skip
         taken[share] = (np.isin(on_top, out.inliers).mean(), np.isin(on_wall, out.inliers).sum())
@@ -602,7 +596,7 @@ def test_a_cylinder_takes_its_surface_where_the_normals_fail_but_not_a_wall_its_
     assert taken[0.8][0] > 0.95 and taken[0.8][1] <= 10
     assert taken[0.5][1] > 100  # the wall's ring is in the band: only the neighbourhood keeps it out
     with pytest.raises(ValueError, match="neighbour_radius_m"):
-        claim_free_points([fit], points, normals, [on_top], [], rng=np.random.default_rng(0), surface_share=0.8, **kw)
+        claim_free_points([fit], points, normals, [on_top], [], surface_share=0.8, **kw)
 
 
 def test_a_refit_on_free_points_that_turns_a_short_fit_by_more_than_2_degrees_is_not_kept():
@@ -615,9 +609,7 @@ def test_a_refit_on_free_points_that_turns_a_short_fit_by_more_than_2_degrees_is
     off = np.array([np.cos(np.radians(4)), np.sin(np.radians(4)), 0.0])
     fit = CylinderFit(np.array([0.0, 0, 0.9]), off, 0.03, 0.03, np.flatnonzero(points[:, 1] < 0), 180.0, 0.0)
     kw = dict(band_m=0.009, cos_min=0.0, loss_scale_m=0.009, radius_min_m=0.008, radius_max_m=0.1)
-    (out,) = claim_free_points(
-        [fit], points, normals, [np.flatnonzero(points[:, 1] >= 0)], [], rng=rng, rays=rays, **kw
-    )
+    (out,) = claim_free_points([fit], points, normals, [np.flatnonzero(points[:, 1] >= 0)], [], rays=rays, **kw)
     assert out is fit
 
 
@@ -646,12 +638,12 @@ def test_a_cylinder_drops_the_floor_past_its_end_and_is_refitted():
     lean = np.array([np.cos(np.radians(1.5)), 0.0, np.sin(np.radians(1.5))])
     fit = CylinderFit(np.array([0.02, 0, 0.9]), lean, 0.03, 0.24, np.arange(len(points)), 180.0, 0.0)
     kw = dict(band_m=0.009, spacing_m=0.004, loss_scale_m=0.009, radius_min_m=0.008, radius_max_m=0.1)
-    (out,) = drop_ends_on_planes([fit], points, [floor], rng=rng, rays=rays, **kw)
+    (out,) = drop_ends_on_planes([fit], points, [floor], rays=rays, **kw)
     # past the pipe's end by more than a voxel (and the lean's shift along the axis)
     on_floor = np.flatnonzero((np.abs(floor.distance(points)) < kw["band_m"]) & (points[:, 0] > 0.106))
     assert np.isin(np.arange(len(pipe)), out.inliers).all() and not np.isin(on_floor, out.inliers).any()
     assert _angle_deg(out.axis, np.array([1.0, 0, 0])) < 0.3 and abs(out.length_m - 0.2) < 0.01
-    (same,) = drop_ends_on_planes([fit], points, [], rng=rng, rays=rays, **kw)  # no plane: nothing goes
+    (same,) = drop_ends_on_planes([fit], points, [], rays=rays, **kw)  # no plane: nothing goes
     assert same is fit
 
 
@@ -671,7 +663,7 @@ def test_at_an_elbow_each_arm_takes_the_free_points_of_its_own_wall_not_the_othe
         for k, axis in enumerate((x, y))
     ]
     kw = dict(band_m=0.012, cos_min=0.0, loss_scale_m=0.012, radius_min_m=0.008, radius_max_m=0.1)
-    out = claim_free_points(fits, points, normals, [np.flatnonzero(free)] * 2, [(0, 1)], rng=rng, rays=rays, **kw)
+    out = claim_free_points(fits, points, normals, [np.flatnonzero(free)] * 2, [(0, 1)], rays=rays, **kw)
     for k, f in enumerate(out):
         gained = np.setdiff1d(f.inliers, fits[k].inliers)
         assert (on_second[gained] == k).mean() > 0.97
@@ -971,5 +963,5 @@ def test_no_free_point_a_cylinder_wants_leaves_the_fits_as_they_are():
     kw = dict(band_m=0.009, cos_min=0.0, loss_scale_m=0.009, radius_min_m=0.008, radius_max_m=0.1)
     both = np.vstack([points, far])
     for candidates in ([np.zeros(0, np.int64)], [np.arange(len(points), len(both))]):
-        (out,) = claim_free_points([fit], both, np.vstack([normals] * 2), candidates, [], rng=rng, **kw)
+        (out,) = claim_free_points([fit], both, np.vstack([normals] * 2), candidates, [], **kw)
         assert out is fit
