@@ -1559,6 +1559,7 @@ def extend_along_axes(
     rays: np.ndarray | None = None,
     weights: np.ndarray | None = None,
     spacing_m: float = 0.0,
+    radius_tol_m: float = math.inf,
 ) -> tuple[list[CylinderFit], list[np.ndarray]]:
     """Each cylinder extended over the rest of its pipe beyond an end: free points on its surface.
 
@@ -1647,7 +1648,9 @@ def extend_along_axes(
                 loss_scale_m,
                 spacing_m,
             )
-        if piece is None:
+        # pieces of one pipe are of one size: a refit that changes the radius by more took in
+        # another surface (at 0.3 px a 16 mm fit along the floor's edge came out 78 mm and 0.6 m long)
+        if piece is None or abs(g.radius_m - f.radius_m) > radius_tol_m:
             continue
         offset = float(np.mean(_ray_residuals(points[piece], rays[piece], g.center, g.axis, g.radius_m)))
         if abs(offset) > 0.2 * band_m:

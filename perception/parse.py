@@ -481,6 +481,7 @@ def parse_scene(
             rays=rays,
             weights=counts,
             spacing_m=cfg.voxel.voxel_m,
+            radius_tol_m=yc.merge_radius_m,
         )
         cluster_groups = [
             sorted(set(grp) | set(np.unique(point_cluster[piece]).tolist()))

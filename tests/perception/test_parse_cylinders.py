@@ -875,11 +875,11 @@ def _extend_setup(objects, rng, first_x_max):
     return vox, normals, rays, w, owner, fit
 
 
-def _extend(fit, vox, normals, free, rays, w):
-    return _extend_two(fit, None, vox, normals, free, rays, w)
+def _extend(fit, vox, normals, free, rays, w, **kw):
+    return _extend_two(fit, None, vox, normals, free, rays, w, **kw)
 
 
-def _extend_two(fit, other, vox, normals, free, rays, w):
+def _extend_two(fit, other, vox, normals, free, rays, w, **kw):
     from perception.cylinders import extend_along_axes
 
     return extend_along_axes(
@@ -897,6 +897,7 @@ def _extend_two(fit, other, vox, normals, free, rays, w):
         rays=rays,
         weights=w,
         spacing_m=0.004,
+        **kw,
     )
 
 
@@ -915,6 +916,23 @@ def test_a_pipe_cut_by_an_occluder_is_extended_over_its_far_piece():
     assert abs(out.length_m - 0.3) < 0.01
     (same,), (none,) = _extend(fit, vox, normals, free, None, w)
     assert same is fit and len(none) == 0
+
+
+def test_an_extension_whose_refit_changes_the_radius_by_more_than_radius_tol_m_is_not_taken():
+    """The same pipe, its near piece's fit 4 mm too wide (its band still holds the far piece):
+    the refit over both comes out at the pipe's 25 mm, a change of 4 mm. Within a 5 mm tolerance
+    it is taken; with 3 mm the fit stays as it was (pieces of one pipe are of one size)."""
+    from dataclasses import replace
+
+    pipe = (np.array([0.0, 0, 0.9]), np.array([1.0, 0, 0]), 0.025, 0.3)
+    across = (np.array([0.05, 0, 0.845]), np.array([0, 1.0, 0]), 0.02, 0.2)
+    vox, normals, rays, w, owner, fit = _extend_setup([pipe, across], np.random.default_rng(4), 0.02)
+    wide = replace(fit, radius_m=0.029)
+    free = np.flatnonzero(((owner == 0) & (vox[:, 0] >= 0.02)) | (owner == 1))
+    (out,), (took,) = _extend(wide, vox, normals, free, rays, w, radius_tol_m=0.005)
+    assert len(took) > 100 and abs(out.radius_m - 0.025) < 0.001
+    (same,), (none,) = _extend(wide, vox, normals, free, rays, w, radius_tol_m=0.003)
+    assert same is wide and len(none) == 0
 
 
 def test_a_pipe_in_line_beyond_a_gap_the_camera_saw_through_is_not_taken():
