@@ -177,7 +177,8 @@ class CylinderConfig(_Stage):
     bend or where two pipes touch) are cut off and the rest refitted (0 = never)."""
     merge_angle_deg: float = Field(5.0, gt=0)
     merge_radius_m: float = Field(0.005, ge=0)
-    """Pieces of one pipe have radii within this (and axes within the angle and offset around it).
+    """Pieces of one pipe have radii within this (and axes within the angle and offset around it;
+    an extension over a piece, ``extend_pieces``, changes a cylinder's radius by this at most).
     A fit over two coaxial cylinders (a cup stacked on a can) is cut where its residuals step
     only when its two sides differ by more (measured on mOSD: 13 -> 15 of 15 objects; the
     synthetic scenes' pipes unchanged at 0-0.19 px)."""
