@@ -555,10 +555,10 @@ def _refit_model(f: CylinderFit, points, idx, rays, weights, loss_scale_m):
     perception`` scenes, with 1500 at most the axis error median was 0.27 degree, with all 0.22
     (p90 1.20 -> 1.18), at 0.19 px 0.12 -> 0.10, and the two-view parse took as long.
     """
-    ray, weight = (None if x is None else x[idx] for x in (rays, weights))
-    return refine_cylinder(
-        points[idx], f.center, f.axis, f.radius_m, loss_scale_m, ray, iterations=_REFIT_ITERATIONS, weights=weight
-    )[:3]
+    everything = len(idx)  # nothing to draw: no randomness
+    return _refine_on(
+        points, rays, weights, idx, everything, f.center, f.axis, f.radius_m, loss_scale_m, None, _REFIT_ITERATIONS
+    )
 
 
 def _small_change(f: CylinderFit, a: np.ndarray, r: float, radius_min_m: float, radius_max_m: float) -> bool:
