@@ -357,8 +357,7 @@ class ActivePerception:
             return False
         if looked:
             return True
-        points, unknown = self._look_alike_place(detection)
-        if len(points) and unknown.mean() > self.cfg.max_look_alike_unseen:
+        if self._look_alike_to_see(detection) > 0:
             self.progress(f"{self.template.name} complete, but where a look-alike would go on is not seen yet")
             return False
         return True
@@ -369,7 +368,7 @@ class ActivePerception:
 
     def _look_alike_to_see(self, detection) -> float:
         """How many of the unknown samples of the place a look-alike would take a view must show
-        for the place to count as seen (``max_look_alike_unseen``)."""
+        for the place to count as seen (``max_look_alike_unseen``); 0 or less: it is seen."""
         points, unknown = self._look_alike_place(detection)
         return float(unknown.sum() - np.floor(self.cfg.max_look_alike_unseen * len(points)))
 
