@@ -40,6 +40,7 @@ __all__ = [
     "drop_ends_on_planes",
     "extend_along_axes",
     "extract_cylinders",
+    "flatter_than_cylinder",
     "merge_collinear",
     "narrow_arc_factor",
     "narrow_duplicates",
@@ -301,15 +302,42 @@ def _narrow_arc_fits(points: np.ndarray, center: np.ndarray, axis: np.ndarray, b
     if n <= 6:
         return False
     t = (points - center) @ axis
-    d = point_line_distance(points, center, axis)
-    if np.ptp(t) < _NARROW_MIN_LENGTH_RADII * np.median(d):
+    if np.ptp(t) < _NARROW_MIN_LENGTH_RADII * np.median(point_line_distance(points, center, axis)):
         return False
-    rss_cyl = float(np.sum((d - np.median(d)) ** 2))  # the radius re-estimated on these points
+    rss_cyl, rss_plane = _rss_cylinder_and_plane(points, center, axis)
     if rss_cyl > n * (0.5 * band_m) ** 2:
         return False
-    q = points - points.mean(axis=0)
-    rss_plane = float(np.linalg.eigvalsh(q.T @ q)[0])
     return (rss_plane - rss_cyl) / 2.0 >= _FLAT_F * rss_cyl / (n - 5)
+
+
+def _rss_cylinder_and_plane(points: np.ndarray, center: np.ndarray, axis: np.ndarray) -> tuple[float, float]:
+    """Residual sums of squares of points about the cylinder on ``center`` and ``axis`` (its
+    radius re-estimated on them, their median distance to the axis) and about their best plane."""
+    d = point_line_distance(points, center, axis)
+    q = points - points.mean(axis=0)
+    return float(np.sum((d - np.median(d)) ** 2)), float(np.linalg.eigvalsh(q.T @ q)[0])
+
+
+_PLANE_RSS_RATIO = 0.9  # see flatter_than_cylinder
+
+
+def flatter_than_cylinder(points: np.ndarray, center: np.ndarray, axis: np.ndarray) -> bool:
+    """Whether a plane explains a cylinder's inliers ``points`` better than the cylinder does.
+
+    A cylinder of radius r whose inlier band b reaches a flat surface it touches takes the
+    surface's points across ``2 acos(r / (r + b))`` of its circle: 94 degrees for r = 28 mm and
+    a 13 mm band (0.3 px of noise), enough for the arc check. A piece of box wall or table border
+    the plane stage left is then a cylinder. On a cylinder's own surface the best plane leaves
+    the sagitta on top of the noise, so it never fits clearly better: its residual sum of squares
+    below ``_PLANE_RSS_RATIO`` times the cylinder's is a flat surface. Measured on the final fits
+    of 130 bench scenes at 0.3 px: 0.05-0.98 on half the false ones on the box and the table,
+    0.99 and up on true pipes (1.6-2.0 on the thinnest). Not a test for thin pipes seen along a
+    narrow arc: a 20 mm one seen along 90 degrees with 5 mm of noise gives 0.89-0.98.
+    """
+    if len(points) < 4:
+        return False
+    rss_cyl, rss_plane = _rss_cylinder_and_plane(points, center, axis)
+    return rss_plane < _PLANE_RSS_RATIO * rss_cyl
 
 
 def bend_ratio(

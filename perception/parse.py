@@ -21,6 +21,7 @@ from perception.cylinders import (
     drop_ends_on_planes,
     extend_along_axes,
     extract_cylinders,
+    flatter_than_cylinder,
     merge_collinear,
     narrow_duplicates,
     point_line_distance,
@@ -520,6 +521,13 @@ def parse_scene(
             spacing_m=cfg.voxel.voxel_m,
             **refit,
         )
+    if yc.drop_flat and merged:
+        flat = {k for k, f in enumerate(merged) if flatter_than_cylinder(vox[f.inliers], f.center, f.axis)}
+        if flat:
+            kept = {k: i for i, k in enumerate(k for k in range(len(merged)) if k not in flat)}
+            merged = [merged[k] for k in kept]
+            cluster_groups = [cluster_groups[k] for k in kept]
+            junctions = [(kept[i], kept[j]) for i, j in junctions if i in kept and j in kept]
     timings["cylinders"] = time.perf_counter() - t
 
     t = time.perf_counter()

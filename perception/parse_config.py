@@ -221,12 +221,20 @@ class CylinderConfig(_Stage):
     0-3, and 41 -> 31 of 231 on 40 held-out scenes of seeds 4 and 5, at 0.75 and 0.85 as well;
     two-view parse +25-45 ms."""
     drop_plane_ends: bool = True
-    """Last, each cylinder drops its inliers on a plane past the ends of the rest, and is refitted
+    """Then each cylinder drops its inliers on a plane past the ends of the rest, and is refitted
     (:func:`perception.cylinders.drop_ends_on_planes`): the floor past an elbow arm's open end.
     Measured on the ``activepick bench perception`` scenes: axis p90 at 0.3 px 1.25 -> 1.19
     degrees (two elbows' arms 1.36 and 1.38 -> 0.77 and 0.97), radius p90 0.60 -> 0.67 mm; on
     ``--seed 1 --scenes 30`` and ``--seed 3`` the p90 unchanged (1.27, 0.95); the rest unchanged
     at every level."""
+    drop_flat: bool = True
+    """Last, a cylinder whose inliers a plane explains better is dropped
+    (:func:`perception.cylinders.flatter_than_cylinder`): a piece of box wall or table border the
+    plane stage left, which a cylinder touches within its noise-widened band across 90 degrees of
+    its circle. Measured on 130 ``activepick bench perception`` scenes (seeds 0-5) at 0.3 px:
+    false cylinders 75 -> 70 (0.58 -> 0.54 a scene), every found one unchanged. Refusing such
+    fits already in the extraction dropped 20 false ones but lost pipes' first pieces (an
+    elbow's short arm beside the bend: a plane fits a fragment as well)."""
     junction_gap_m: float = Field(0.01, ge=0)
     """Cylinders in different clusters whose axes pass within this of each other, inside both
     extents, are parts of one object (a T or an elbow cut at its junction by the normal check)."""

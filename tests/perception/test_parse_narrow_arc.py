@@ -12,6 +12,7 @@ from perception.cylinders import (
     narrow_arc_factor,
     narrow_duplicates,
     perpendicular_basis,
+    point_line_distance,
 )
 
 AXIS = np.array([0.2, 1.0, 0.1]) / np.linalg.norm([0.2, 1.0, 0.1])
@@ -143,3 +144,40 @@ def test_a_cylinder_bends_as_its_radius_and_one_over_thinner_pipes_faster():
     near = (np.abs(dist - 0.045) < 0.003) & (np.einsum("ij,ij->i", normals, rel) > np.cos(np.radians(30)) * dist)
     assert near.sum() > 300
     assert bend_ratio(pts[near], normals[near], centre, AXIS, 0.045, 0.004) == pytest.approx(3.0, rel=0.05)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_wall_a_small_cylinder_touches_within_its_band_is_flatter_than_it(seed):
+    """A 28 mm cylinder whose 13 mm band (0.3 px) reaches a flat wall takes its points across
+    more than 90 degrees of its circle: the arc check passes it, a plane explains them better."""
+    from perception.cylinders import flatter_than_cylinder
+
+    rng = np.random.default_rng(seed)
+    e1, e2 = perpendicular_basis(AXIS)
+    r, band, sigma = 0.028, 0.013, 0.005
+    wall = (
+        rng.normal(0, sigma, 4000)[:, None] * e1
+        + rng.uniform(-0.06, 0.06, 4000)[:, None] * e2
+        + rng.uniform(-0.15, 0.15, 4000)[:, None] * AXIS
+    )
+    center = -r * e1  # the cylinder's top touches the wall
+    inside = np.abs(point_line_distance(wall, center, AXIS) - r) < band
+    wall = wall[inside]
+    assert arc_coverage_deg(wall, center, AXIS, 0.008) >= 90
+    assert flatter_than_cylinder(wall, center, AXIS)
+
+
+@pytest.mark.parametrize(
+    ("radius", "arc_deg", "length"), [(0.015, 180.0, 0.1), (0.025, 120.0, 0.1), (0.04, 120.0, 0.04)]
+)
+def test_pipes_at_the_noise_of_0_3_px_are_not_flatter_than_their_cylinder(radius, arc_deg, length):
+    """The thinnest pipe seen from above, the T's 25 mm seen along 120 degrees, and a short piece
+    of a fat one, with 5 mm of radial noise (0.3 px at 1 m): the best plane leaves their sagitta
+    (residual ratios 1.2-1.5, 1.2-1.4 and 2.0-2.3; a 20 mm pipe seen along 90 degrees only,
+    0.89-0.98, is at the limit of what this noise tells from a plane)."""
+    from perception.cylinders import flatter_than_cylinder
+
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        p = _strip(radius, arc_deg, length, 500, 0.005, rng)
+        assert not flatter_than_cylinder(p, np.zeros(3), AXIS)
