@@ -330,8 +330,8 @@ def flatter_than_cylinder(points: np.ndarray, center: np.ndarray, axis: np.ndarr
     the plane stage left is then a cylinder. On a cylinder's own surface the best plane leaves
     the sagitta on top of the noise, so it never fits clearly better: its residual sum of squares
     below ``_PLANE_RSS_RATIO`` times the cylinder's is a flat surface. Measured on the final fits
-    of 130 bench scenes at 0.3 px: 0.05-0.98 on half the false ones on the box and the table,
-    0.99 and up on true pipes (1.6-2.0 on the thinnest). Not a test for thin pipes seen along a
+    of 70 bench scenes at 0.3 px (seeds 1, 3, 4): 0.05-0.98 on half the false ones on the box and
+    the table, 0.99 and up on true pipes (1.6-2.0 on the thinnest). Not a test for thin pipes seen along a
     narrow arc: a 20 mm one seen along 90 degrees with 5 mm of noise gives 0.89-0.98.
     """
     if len(points) < 4:
