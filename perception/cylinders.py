@@ -302,18 +302,18 @@ def _narrow_arc_fits(points: np.ndarray, center: np.ndarray, axis: np.ndarray, b
     if n <= 6:
         return False
     t = (points - center) @ axis
-    if np.ptp(t) < _NARROW_MIN_LENGTH_RADII * np.median(point_line_distance(points, center, axis)):
+    d = point_line_distance(points, center, axis)
+    if np.ptp(t) < _NARROW_MIN_LENGTH_RADII * np.median(d):
         return False
-    rss_cyl, rss_plane = _rss_cylinder_and_plane(points, center, axis)
+    rss_cyl, rss_plane = _rss_cylinder_and_plane(points, d)
     if rss_cyl > n * (0.5 * band_m) ** 2:
         return False
     return (rss_plane - rss_cyl) / 2.0 >= _FLAT_F * rss_cyl / (n - 5)
 
 
-def _rss_cylinder_and_plane(points: np.ndarray, center: np.ndarray, axis: np.ndarray) -> tuple[float, float]:
-    """Residual sums of squares of points about the cylinder on ``center`` and ``axis`` (its
-    radius re-estimated on them, their median distance to the axis) and about their best plane."""
-    d = point_line_distance(points, center, axis)
+def _rss_cylinder_and_plane(points: np.ndarray, d: np.ndarray) -> tuple[float, float]:
+    """Residual sums of squares of points about a cylinder they lie at distances ``d`` from the
+    axis of (its radius re-estimated on them, their median distance) and about their best plane."""
     q = points - points.mean(axis=0)
     return float(np.sum((d - np.median(d)) ** 2)), float(np.linalg.eigvalsh(q.T @ q)[0])
 
@@ -331,12 +331,12 @@ def flatter_than_cylinder(points: np.ndarray, center: np.ndarray, axis: np.ndarr
     the sagitta on top of the noise, so it never fits clearly better: its residual sum of squares
     below ``_PLANE_RSS_RATIO`` times the cylinder's is a flat surface. Measured on the final fits
     of 70 bench scenes at 0.3 px (seeds 1, 3, 4): 0.05-0.98 on half the false ones on the box and
-    the table, 0.99 and up on true pipes (1.6-2.0 on the thinnest). Not a test for thin pipes seen along a
-    narrow arc: a 20 mm one seen along 90 degrees with 5 mm of noise gives 0.89-0.98.
+    the table, 0.99 and up on true pipes (1.6-2.0 on the thinnest). Not a test for thin pipes
+    seen along a narrow arc: a 20 mm one seen along 90 degrees with 5 mm of noise gives 0.89-0.98.
     """
     if len(points) < 4:
         return False
-    rss_cyl, rss_plane = _rss_cylinder_and_plane(points, center, axis)
+    rss_cyl, rss_plane = _rss_cylinder_and_plane(points, point_line_distance(points, center, axis))
     return rss_plane < _PLANE_RSS_RATIO * rss_cyl
 
 

@@ -522,12 +522,12 @@ def parse_scene(
             **refit,
         )
     if yc.drop_flat and merged:
-        flat = {k for k, f in enumerate(merged) if flatter_than_cylinder(vox[f.inliers], f.center, f.axis)}
-        if flat:
-            kept = {k: i for i, k in enumerate(k for k in range(len(merged)) if k not in flat)}
+        kept = [k for k, f in enumerate(merged) if not flatter_than_cylinder(vox[f.inliers], f.center, f.axis)]
+        if len(kept) < len(merged):
+            new_index = {k: i for i, k in enumerate(kept)}
             merged = [merged[k] for k in kept]
             cluster_groups = [cluster_groups[k] for k in kept]
-            junctions = [(kept[i], kept[j]) for i, j in junctions if i in kept and j in kept]
+            junctions = [(new_index[i], new_index[j]) for i, j in junctions if i in new_index and j in new_index]
     timings["cylinders"] = time.perf_counter() - t
 
     t = time.perf_counter()
